@@ -1,0 +1,12 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>modbot_bringup</name>
+  <version>0.1.0</version>
+  <description>The modbot command line and the roslaunch-free launcher.</description>
+  <maintainer email="dev@example.com">modbot developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+  <exec_depend>modbot_description</exec_depend>
+  <exec_depend>rospy</exec_depend>
+</package>

@@ -1,0 +1,1 @@
+"""modbot_bringup: the ``modbot`` command line."""

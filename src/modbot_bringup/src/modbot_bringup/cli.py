@@ -1,0 +1,139 @@
+"""The ``modbot`` command line: analyses of robot configurations, one subcommand each.
+
+User mistakes (a bad configuration, a missing file) end in one message on stderr and exit
+status 2, never a traceback. ``--json`` gives machine-readable output where it applies.
+"""
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from modbot_description import ConfigError, GripperKinematics, build_urdf, dh_table, load_config, load_library
+from modbot_description.config import resolve, shipped_configs
+from modbot_description.fourbar import FINGER_JOINTS
+
+EXIT_USAGE = 2
+
+
+def _write(text, path):
+    if path in (None, "-"):
+        sys.stdout.write(text)
+    else:
+        try:
+            with open(path, "w") as f:
+                f.write(text)
+        except OSError as e:
+            raise ConfigError(f"{path}: cannot write: {e.strerror}") from None
+
+
+def _summary(config, library):
+    masses = library.base.inertial.mass + config.dof * library.active.inertial.mass
+    masses += library.gripper.inertial.mass if config.gripper else 0.0
+    return (f"{config.name}: {config.dof} DOF ({', '.join(f'{a.twist_deg:g}°' for a in config.active)} "
+            f"couplings) on the {config.mount} mount{', with gripper' if config.gripper else ''}; "
+            f"total mass {masses:.3f} kg")
+
+
+def cmd_describe(args):
+    library = load_library()
+    config = load_config(args.config, library)
+    _write(build_urdf(config, library), args.output)
+    if args.output not in (None, "-"):
+        print(f"wrote {args.output}: {_summary(config, library)}")
+
+
+def cmd_dh(args):
+    config = load_config(args.config)
+    table = dh_table(build_urdf(config), "base_link", args.tip)
+    tip = table.transform(np.zeros(config.dof))
+    if args.json:
+        out = table.as_dict()
+        out["tip_pose_at_zero"] = tip.tolist()
+        print(json.dumps(out, indent=2))
+        return
+    print(table.format())
+    x, y, z = tip[:3, 3]
+    print(f"{args.tip} at q = 0: ({x:.6g}, {y:.6g}, {z:.6g}) m in base_link")
+
+
+def _comment(path):
+    """The first line of a configuration file's leading comment."""
+    with open(path) as f:
+        for line in f:
+            if line.startswith("#"):
+                return line.lstrip("# ").rstrip()
+            if line.strip():
+                break
+    return ""
+
+
+def cmd_configs(args):
+    rows = []
+    for name in shipped_configs():
+        config = load_config(name)
+        rows.append({"name": name, "dof": config.dof, "gripper": bool(config.gripper),
+                     "twists_deg": [a.twist_deg for a in config.active], "path": resolve(name),
+                     "comment": _comment(resolve(name))})
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return
+    for r in rows:
+        print(f"{r['name']:<14} {r['dof']} DOF{' + gripper' if r['gripper'] else '':<10}  {r['comment']}")
+
+
+def cmd_acm(args):
+    from modbot_description.acm import compute_acm     # loads pybullet: only when asked
+    library = load_library()
+    config = load_config(args.config, library)
+    gripper = GripperKinematics(library.gripper.fourbar) if config.gripper else None
+    if args.samples < 1:
+        raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    acm = compute_acm(build_urdf(config, library), gripper, samples=args.samples, seed=args.seed)
+    if args.json:
+        print(json.dumps({"robot": acm.robot, "samples": acm.samples, "seed": acm.seed,
+                          "disabled": [{"link1": a, "link2": b, "reason": r} for (a, b), r in sorted(acm.disabled.items())],
+                          "enabled": [list(p) for p in acm.enabled]}, indent=2))
+        return
+    passive = sorted(j for side in FINGER_JOINTS.values() for j in side.values()) if gripper else ()
+    _write(acm.srdf(group_tip="tcp" if gripper else "tool0", passive_joints=passive), args.output)
+
+
+def parser():
+    p = argparse.ArgumentParser(prog="modbot", description="modbot: modular robot manipulators on ROS 1.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    d = sub.add_parser("describe", help="build the URDF of a configuration")
+    d.add_argument("config", help="a shipped configuration name or a YAML path")
+    d.add_argument("-o", "--output", help="write the URDF to this file (default: stdout)")
+    d.set_defaults(func=cmd_describe)
+    h = sub.add_parser("dh", help="modified DH table of a configuration, read back from its URDF")
+    h.add_argument("config")
+    h.add_argument("--tip", default="tool0", help="tip link of the chain (default: tool0)")
+    h.add_argument("--json", action="store_true")
+    h.set_defaults(func=cmd_dh)
+    c = sub.add_parser("configs", help="list the shipped configurations")
+    c.add_argument("--json", action="store_true")
+    c.set_defaults(func=cmd_configs)
+    a = sub.add_parser("acm", help="allowed collision matrix (SRDF) of a configuration")
+    a.add_argument("config")
+    a.add_argument("--samples", type=int, default=10000, help="random states for Always/Never (default 10000)")
+    a.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    a.add_argument("-o", "--output", help="write the SRDF to this file (default: stdout)")
+    a.add_argument("--json", action="store_true")
+    a.set_defaults(func=cmd_acm)
+    return p
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        args.func(args)
+    except ConfigError as e:
+        for line in str(e).splitlines():
+            print(f"modbot {args.command}: {line}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:
+        pass
+    return 0

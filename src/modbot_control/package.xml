@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>modbot_control</name>
+  <version>0.1.0</version>
+  <description>Hardware abstraction (pybullet SimHW, DynamixelHW), ros_control-style controller manager and controllers for modbot.</description>
+  <maintainer email="dev@example.com">modbot developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+  <exec_depend>modbot_msgs</exec_depend>
+  <exec_depend>modbot_kdl</exec_depend>
+  <exec_depend>rospy</exec_depend>
+  <exec_depend>actionlib</exec_depend>
+</package>

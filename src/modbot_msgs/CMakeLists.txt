@@ -1,0 +1,45 @@
+cmake_minimum_required(VERSION 3.0.2)
+project(modbot_msgs)
+
+find_package(catkin REQUIRED COMPONENTS
+  message_generation
+  std_msgs
+  actionlib_msgs
+  trajectory_msgs
+)
+
+add_message_files(
+  FILES
+  ControllerState.msg
+  GripperCommand.msg
+  HardwareInterfaceResources.msg
+  JointTolerance.msg
+  JointTrajectoryControllerState.msg
+)
+
+add_service_files(
+  FILES
+  ListControllerTypes.srv
+  ListControllers.srv
+  LoadController.srv
+  QueryTrajectoryState.srv
+  SwitchController.srv
+  UnloadController.srv
+)
+
+add_action_files(
+  FILES
+  FollowJointTrajectory.action
+  GripperCommand.action
+)
+
+generate_messages(
+  DEPENDENCIES
+  std_msgs
+  actionlib_msgs
+  trajectory_msgs
+)
+
+catkin_package(
+  CATKIN_DEPENDS message_runtime std_msgs actionlib_msgs trajectory_msgs
+)

@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>modbot_planner</name>
+  <version>0.1.0</version>
+  <description>OMPL RRT* motion planning, collision checking, time parameterization, PTP and LIN motions for modbot.</description>
+  <maintainer email="dev@example.com">modbot developers</maintainer>
+  <license>BSD-3-Clause</license>
+
+  <buildtool_depend>catkin</buildtool_depend>
+  <exec_depend>modbot_kdl</exec_depend>
+  <exec_depend>modbot_control</exec_depend>
+  <exec_depend>rospy</exec_depend>
+  <exec_depend>actionlib</exec_depend>
+</package>
