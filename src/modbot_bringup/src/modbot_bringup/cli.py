@@ -4,8 +4,8 @@ User mistakes (a bad configuration, a missing file) end in one message on stderr
 status 2, never a traceback. ``--json`` gives machine-readable output where it applies.
 """
 import argparse
+import importlib
 import json
-import math
 import sys
 
 import numpy as np
@@ -15,6 +15,8 @@ from modbot_description.config import resolve, shipped_configs
 from modbot_description.fourbar import FINGER_JOINTS
 
 EXIT_USAGE = 2
+# Modules that add their own subcommands with register(subparsers); imported when the parser is built.
+COMMAND_MODULES = ("commands_kinematics",)
 
 
 def _write(text, path):
@@ -123,6 +125,8 @@ def parser():
     a.add_argument("-o", "--output", help="write the SRDF to this file (default: stdout)")
     a.add_argument("--json", action="store_true")
     a.set_defaults(func=cmd_acm)
+    for module in COMMAND_MODULES:
+        importlib.import_module(f"modbot_bringup.{module}").register(sub)
     return p
 
 
@@ -130,7 +134,7 @@ def main(argv=None):
     args = parser().parse_args(argv)
     try:
         args.func(args)
-    except ConfigError as e:
+    except (ConfigError, ValueError) as e:       # ModelError is a ValueError
         for line in str(e).splitlines():
             print(f"modbot {args.command}: {line}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,4 +1,9 @@
-"""modbot_kdl: kinematics and dynamics on PyKDL (FK, Jacobian, singularity, IK, RNEA).
+"""modbot_kdl: kinematics and dynamics of modbot arms (thesis chapter 3) on Orocos KDL.
 
-This package is laid out and built, but holds no code yet: its issue fills it.
+Pure Python on PyKDL and numpy (no rospy). ``RobotModel`` turns any serial URDF into a KDL chain
+and gives FK, the geometric Jacobian, singularity measures, RNEA and M, C, G.
 """
+from modbot_kdl.errors import ModelError
+from modbot_kdl.model import RobotModel
+
+__all__ = ["ModelError", "RobotModel"]
