@@ -41,6 +41,8 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 _STM32 = "oussemajelassi/ROS_STM32 @80c0e7be ros_lib/control_msgs/"
 _ARIPS = "jgdo/arips_arm @61e70730 ros_lib/controller_manager_msgs/"
 _ARIPS_OLD = "jgdo/arips_arm @3c5cae04 ros_lib/controller_manager_msgs/"
+# Generated files found by content in the public code index, which gives no repository for them.
+_INDEXED = "content-indexed public generated file (repository not named by the index): "
 _GYM = ("zhaolongkzz/gym_gazebo_kinetic @fe2326b4 gym_gazebo/envs/installation/"
         "gym_ws/devel/share/gennodejs/ros/controller_manager_msgs/srv/")
 
@@ -76,6 +78,7 @@ PUBLISHED_MSG_MD5 = {
 # keyed by the class name in modbot_msgs.srv.
 PUBLISHED_SRV_MD5 = {
     # --- control_msgs/QueryTrajectoryState -----------------------------------
+    "QueryTrajectoryState": "ec93cdecbd8062d761aa52b7c90cd44b",  # _INDEXED gennodejs QueryTrajectoryState.js
     "QueryTrajectoryStateRequest": "556a4fb76023a469987922359d08a844",  # _STM32 QueryTrajectoryState.h
     "QueryTrajectoryStateResponse": "1f1a6554ad060f44d013e71868403c1a",  # _STM32 QueryTrajectoryState.h
     # --- controller_manager_msgs/ListControllers -----------------------------
@@ -93,7 +96,9 @@ PUBLISHED_SRV_MD5 = {
     "UnloadController": "647e5c54b8d6468952d8d31f1efe96c0",  # _GYM UnloadController.js (module.exports md5sum)
     "UnloadControllerRequest": "c1f3d28f1b044c871e6eff2e9fc3c667",  # _ARIPS_OLD UnloadController.h
     "UnloadControllerResponse": "6f6da3883749771fac40d6deb24a8c02",  # _ARIPS_OLD UnloadController.h
-    # --- controller_manager_msgs/SwitchController ----------------------------
+    # --- controller_manager_msgs/SwitchController (Noetic) -------------------
+    "SwitchController": "b29a7abc673b2c54c14b54e50f8d06a5",  # _INDEXED gennodejs SwitchController.js
+    "SwitchControllerRequest": "36d99a977432b71d4bf16ce5847949d7",  # _INDEXED gennodejs SwitchController.js and rosserial SwitchController.h
     "SwitchControllerResponse": "6f6da3883749771fac40d6deb24a8c02",  # _ARIPS SwitchController.h
 }
 
