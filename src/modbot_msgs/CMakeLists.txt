@@ -13,6 +13,7 @@ add_message_files(
   ControllerState.msg
   GripperCommand.msg
   HardwareInterfaceResources.msg
+  JointControllerState.msg
   JointTolerance.msg
   JointTrajectoryControllerState.msg
 )

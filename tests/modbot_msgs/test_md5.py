@@ -68,6 +68,7 @@ PUBLISHED_MSG_MD5 = {
     # --- control_msgs messages -----------------------------------------------
     "GripperCommand": "680acaff79486f017132a7f198d40f08",  # _STM32 GripperCommand.h
     "JointTolerance": "f544fe9c16cf04547e135dd6063ff5be",  # _STM32 JointTolerance.h
+    "JointControllerState": "987ad85e4756f3aef7f1e5e7fe0595d1",  # _STM32 JointControllerState.h
     "JointTrajectoryControllerState": "10817c60c2486ef6b33e97dcd87f4474",  # _STM32 JointTrajectoryControllerState.h
     # --- controller_manager_msgs messages ------------------------------------
     "ControllerState": "aeb6b261d97793ab74099a3740245272",  # _ARIPS ControllerState.h
