@@ -1,0 +1,118 @@
+"""Trajectory tracking in simulation (thesis §7.1.5, Figs. 7.4-7.9): the velocity joint trajectory
+controller vs the computed torque controller on thesis_3dof, along the thesis' test trajectory
+(eqs. 3.55-3.57: q1 0→360°, q2 0→−90°, q3 0→−90° in 10 s, cubic, zero end velocities).
+
+Runs the real ControllerManager on SimHW (pybullet, MX-64 servo models at 1 kHz) in lockstep,
+prints per-joint RMS and max position/velocity errors for both controllers, and writes PNG plots
+of desired vs actual under build/bench/. Goal: computed torque RMS ≤ 0.05° per joint and below
+half of the velocity controller's.
+"""
+import argparse
+import math
+import os
+
+import numpy as np
+import yaml
+
+from modbot_control.controller import ControllerContext
+from modbot_control.controllers.trajectory import TrajectoryGoal, TrajectoryPoint
+from modbot_control.manager import ControllerManager
+from modbot_control.sim_hw import SimHW
+from modbot_description import build_urdf, load_config
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
+CONTROLLERS = os.path.join(ROOT, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
+QF = np.array([2 * math.pi, -math.pi / 2, -math.pi / 2])
+TF = 10.0
+
+
+def thesis_goal(n_points):
+    """The cubic of eqs. 3.58-3.64 (zero end velocities), sampled as positions + velocities."""
+    points = []
+    for t in np.linspace(TF / n_points, TF, n_points):
+        s, ds = 3 * (t / TF) ** 2 - 2 * (t / TF) ** 3, (6 * t / TF ** 2 - 6 * t ** 2 / TF ** 3)
+        points.append(TrajectoryPoint(float(t), list(QF * s), list(QF * ds)))
+    return TrajectoryGoal(["joint1", "joint2", "joint3"], points)
+
+
+def run(controller, urdf, params, dt=0.001):
+    hw = SimHW(urdf)
+    cm = ControllerManager(hw, params.get, ControllerContext(urdf), period=dt)
+    cm.cycle(hw.sim_time, dt)
+    hw.advance(dt)
+    c = cm.load(controller)
+    cm.switch([controller], [])
+    log = []
+    t0 = None
+    while True:
+        t = hw.sim_time
+        cm.cycle(t, dt)
+        hw.advance(dt)
+        if t0 is None:
+            t0 = t
+            goal = c.submit(thesis_goal(100), t)
+        if c.last is not None:
+            _, d, a, _ = c.last
+            log.append((t - t0, d.position.copy(), a.position.copy(), d.velocity.copy(), a.velocity.copy()))
+        if goal.done and t - t0 > TF + 0.5:
+            break
+    hw.close()
+    return goal, log
+
+
+def figures(log):
+    d = np.array([x[1] for x in log]), np.array([x[2] for x in log]), np.array([x[3] for x in log]), np.array([x[4] for x in log])
+    ep, ev = np.degrees(d[0] - d[1]), np.degrees(d[2] - d[3])
+    return {"rms_pos_deg": np.sqrt((ep ** 2).mean(0)), "max_pos_deg": np.abs(ep).max(0),
+            "rms_vel_dps": np.sqrt((ev ** 2).mean(0)), "max_vel_dps": np.abs(ev).max(0)}, d
+
+
+def plot(name, log, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = np.array([x[0] for x in log])
+    _, (qd, qa, vd, va) = figures(log)
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6), sharex=True)
+    for j in range(3):
+        axes[0, j].plot(t, np.degrees(qd[:, j]), label="desired")
+        axes[0, j].plot(t, np.degrees(qa[:, j]), "--", label="actual")
+        axes[0, j].set_title(f"module {j + 1}: position (deg)")
+        axes[1, j].plot(t, np.degrees(qd[:, j] - qa[:, j]), label="position error (deg)")
+        axes[1, j].plot(t, np.degrees(vd[:, j] - va[:, j]), label="velocity error (deg/s)", alpha=0.7)
+        axes[1, j].set_xlabel("t (s)")
+    axes[0, 0].legend()
+    axes[1, 0].legend()
+    fig.suptitle(f"thesis_3dof, {name}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default=os.path.join(ROOT, "build", "bench"))
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    urdf = build_urdf(load_config("thesis_3dof"))
+    with open(CONTROLLERS) as f:
+        params = yaml.safe_load(f)
+    print("tracking bench: thesis_3dof in SimHW (pybullet, 1 kHz lockstep), thesis trajectory of eqs. 3.55-3.57, "
+          "100 waypoints with velocities (cubic segments)")
+    results = {}
+    for name in ("arm_velocity_controller", "computed_torque_controller"):
+        goal, log = run(name, urdf, params)
+        f, _ = figures(log)
+        results[name] = f
+        png = os.path.join(args.out, f"tracking_{name}.png")
+        plot(name, log, png)
+        print(f"  {name}: result {goal.status} ({goal.error_string or 'ok'}), plot {png}")
+        for key, unit in (("rms_pos_deg", "deg"), ("max_pos_deg", "deg"), ("rms_vel_dps", "deg/s"), ("max_vel_dps", "deg/s")):
+            print(f"    {key:<12} " + "  ".join(f"j{j + 1} {v:8.4f}" for j, v in enumerate(f[key])) + f"  {unit}")
+    ctc, vel = results["computed_torque_controller"]["rms_pos_deg"], results["arm_velocity_controller"]["rms_pos_deg"]
+    print(f"  goal: CTC RMS <= 0.05 deg on every joint: {bool(np.all(ctc <= 0.05))}; "
+          f"CTC RMS < half the velocity controller's: {bool(np.all(ctc < 0.5 * vel))}")
+
+
+if __name__ == "__main__":
+    main()

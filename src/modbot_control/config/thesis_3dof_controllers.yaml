@@ -1,0 +1,39 @@
+# Controllers for thesis_3dof (the layout of ros_control's controllers.yaml; load with the
+# controller manager's ~controllers parameter or rosparam load, start with the spawner).
+joint_state_controller:
+  type: modbot_control/JointStateController
+  publish_rate: 50
+
+# Position interface: the servos' own position loops follow the interpolated trajectory.
+arm_controller:
+  type: position_controllers/JointTrajectoryController
+  joints: [joint1, joint2, joint3]
+  constraints:
+    goal_time: 0.5
+    stopped_velocity_tolerance: 0.05
+    joint1: {trajectory: 0.2, goal: 0.02}
+    joint2: {trajectory: 0.2, goal: 0.02}
+    joint3: {trajectory: 0.2, goal: 0.02}
+
+# Velocity interface (thesis §7.1.6, Figs. 5.6/5.7): PD outer loop with velocity feed-forward
+# around the MX-64's velocity PI loop; the outer gains are the thesis' tuned Kp = 5, Kd = 1.
+arm_velocity_controller:
+  type: velocity_controllers/JointTrajectoryController
+  joints: [joint1, joint2, joint3]
+  gains:
+    joint1: {p: 5.0, d: 1.0}
+    joint2: {p: 5.0, d: 1.0}
+    joint3: {p: 5.0, d: 1.0}
+  constraints:
+    goal_time: 0.5
+    stopped_velocity_tolerance: 0.05
+
+# Computed torque (thesis §5.2.5): critically damped error dynamics, omega_n in rad/s.
+computed_torque_controller:
+  type: modbot_control/ComputedTorqueController
+  joints: [joint1, joint2, joint3]
+  omega_n: 30.0
+  zeta: 1.0
+  constraints:
+    goal_time: 0.5
+    stopped_velocity_tolerance: 0.05

@@ -1,0 +1,121 @@
+"""Controllers as ros_control runs them: ``init`` from parameters, then ``starting``, ``update``
+(every cycle of the manager's real-time loop) and ``stopping`` (thesis §5.3).
+
+A controller declares the joints it claims and through which command interface (``claims``);
+the manager refuses to run two controllers on one joint. It reads the joints' state and writes
+their commands through the ``RobotHW``'s joint handles and nothing else, so the same controller
+runs on SimHW and on the real servo bus.
+
+Types are named like ros_control's plugins (``modbot_control/JointTrajectoryController``) in
+``REGISTRY``, or given as ``python.module:Class`` so third parties add controllers without
+touching the manager (pluginlib's role). Parameters are the dict found under ``/<name>/`` (the
+layout of ros_control's ``controllers.yaml``).
+"""
+import importlib
+from dataclasses import dataclass
+from typing import Dict, Optional
+
+from modbot_control.errors import ControlError
+
+
+@dataclass
+class ControllerContext:
+    """What a controller may use besides the hardware: the URDF and a model built from it."""
+
+    robot_description: Optional[str] = None
+    _model: object = None
+
+    def model(self):
+        """The RobotModel (base_link → tool0, or the URDF's only tip) of robot_description."""
+        if self._model is None:
+            if not self.robot_description:
+                raise ControlError("this controller needs a robot model, but no robot_description was given")
+            from modbot_kdl.model import RobotModel
+            from urdf_parser_py.urdf import URDF
+            links = {link.name for link in URDF.from_xml_string(self.robot_description).links}
+            self._model = RobotModel.from_urdf(self.robot_description, tip_link="tool0" if "tool0" in links else None)
+        return self._model
+
+
+class Controller:
+    """Base class. Subclasses set ``claims`` in ``__init__`` and implement ``update``."""
+
+    type_name = None                  # e.g. "modbot_control/JointStateController"
+
+    def __init__(self, name, hw, params, context=None):
+        self.name, self.hw, self.params = name, hw, dict(params)
+        self.context = context or ControllerContext()
+        self.claims: Dict[str, str] = {}       # joint -> command interface; empty for read-only ones
+
+    # helpers for subclasses
+    def param(self, key, default=None, required=False):
+        if key not in self.params:
+            if required:
+                raise ControlError(f"controller '{self.name}': parameter '/{self.name}/{key}' is required")
+            return default
+        return self.params[key]
+
+    def joint_list(self, key="joints"):
+        joints = self.param(key, required=True)
+        if isinstance(joints, str):
+            joints = [joints]
+        if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
+            raise ControlError(f"controller '{self.name}': '/{self.name}/{key}' must be a non-empty list of joint names")
+        unknown = [j for j in joints if j not in self.hw.joints]
+        if unknown:
+            raise ControlError(f"controller '{self.name}': no joint {', '.join(unknown)} on this hardware "
+                               f"(joints: {', '.join(self.hw.joint_names)})")
+        if len(set(joints)) != len(joints):
+            raise ControlError(f"controller '{self.name}': a joint is listed twice in '/{self.name}/{key}'")
+        return joints
+
+    # the real-time interface
+    def starting(self, time):
+        """Called in the cycle the controller starts, before its first update."""
+
+    def update(self, time, period):
+        """One control cycle."""
+
+    def stopping(self, time):
+        """Called in the cycle the controller stops."""
+
+
+REGISTRY: Dict[str, str] = {}        # type name -> "module:Class", filled by register()
+
+
+def register(type_name, target):
+    REGISTRY[type_name] = target
+
+
+def controller_class(type_name):
+    """The class for a ``type`` parameter: a registered name or ``python.module:Class``."""
+    target = REGISTRY.get(type_name, type_name)
+    if not isinstance(target, str) or ":" not in target:
+        known = ", ".join(sorted(REGISTRY))
+        raise ControlError(f"unknown controller type '{type_name}'; known: {known}; or give 'python.module:Class'")
+    module_name, _, class_name = target.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError) as e:
+        raise ControlError(f"controller type '{type_name}': cannot load {target} ({e})") from None
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ControlError(f"controller type '{type_name}': {target} is not a modbot_control Controller")
+    return cls
+
+
+for _name, _target in {
+    "modbot_control/JointStateController": "modbot_control.controllers.joint_state:JointStateController",
+    "modbot_control/JointGroupPositionController": "modbot_control.controllers.forward:JointGroupPositionController",
+    "effort_controllers/JointPositionController": "modbot_control.controllers.effort:JointPositionController",
+    "effort_controllers/JointVelocityController": "modbot_control.controllers.effort:JointVelocityController",
+    "effort_controllers/JointEffortController": "modbot_control.controllers.effort:JointEffortController",
+    "modbot_control/JointTrajectoryController": "modbot_control.controllers.trajectory:JointTrajectoryController",
+    "position_controllers/JointTrajectoryController":
+        "modbot_control.controllers.trajectory:PositionJointTrajectoryController",
+    "velocity_controllers/JointTrajectoryController":
+        "modbot_control.controllers.trajectory:VelocityJointTrajectoryController",
+    "effort_controllers/JointTrajectoryController":
+        "modbot_control.controllers.trajectory:EffortJointTrajectoryController",
+    "modbot_control/ComputedTorqueController": "modbot_control.controllers.computed_torque:ComputedTorqueController",
+}.items():
+    register(_name, _target)

@@ -1,0 +1,1 @@
+"""The built-in controllers (see modbot_control.controller.REGISTRY)."""

@@ -1,0 +1,46 @@
+"""The computed torque controller (thesis §5.2.5, §5.3.4): a joint trajectory controller with the
+MIMO law of eq. 5.23,
+
+    τ = M(q) (q̈d + Kp e + Kd ė) + C(q, q̇) q̇ + G(q),
+
+evaluated as one recursive Newton-Euler call ``rnea(q, q̇, q̈d + Kp e + Kd ė)`` on the KDL model of
+the URDF (modbot_kdl), plus the servos' reflected rotor inertia (``armature``, the hardware's) times
+the same acceleration. Gains come from the natural frequency ωn and damping ζ of the closed-loop
+error dynamics ë + Kd ė + Kp e = 0 (eqs. 5.24-5.29): Kp = ωn², Kd = 2ζωn, ζ = 1 by default (critical
+damping, no overshoot), per joint or for all. Same ROS API as the joint trajectory controller.
+"""
+import numpy as np
+
+from modbot_control.controllers.trajectory import JointTrajectoryController
+from modbot_control.errors import ControlError
+
+
+class ComputedTorqueController(JointTrajectoryController):
+    type_name = "modbot_control/ComputedTorqueController"
+    default_interface = "effort"
+
+    def _init_law(self):
+        if self.interface != "effort":
+            raise ControlError(f"controller '{self.name}': the computed torque controller commands efforts; "
+                               f"/{self.name}/hardware_interface must be effort")
+        self.model = self.context.model()
+        if self.model.joint_names != self.joints:
+            raise ControlError(f"controller '{self.name}': joints must be the model's chain "
+                               f"[{', '.join(self.model.joint_names)}] in that order")
+        wn, zeta = self._per_joint("omega_n", 20.0), self._per_joint("zeta", 1.0)
+        if np.any(wn <= 0) or np.any(zeta <= 0):
+            raise ControlError(f"controller '{self.name}': omega_n and zeta must be positive")
+        self.kp, self.kd = wn ** 2, 2.0 * zeta * wn                 # eqs. 5.28, 5.29
+        armature = getattr(self.hw, "armature", {}) or {}
+        self.armature = np.array([float(armature.get(j, 0.0)) for j in self.joints])
+
+    def _per_joint(self, key, default):
+        value = self.param(key, default)
+        if isinstance(value, dict):
+            return np.array([float(value.get(j, default)) for j in self.joints])
+        return np.full(len(self.joints), float(value))
+
+    def command(self, desired, actual, period):
+        e, ed = desired.position - actual.position, desired.velocity - actual.velocity
+        a = desired.acceleration + self.kp * e + self.kd * ed
+        return self.model.rnea(actual.position, actual.velocity, a) + self.armature * a

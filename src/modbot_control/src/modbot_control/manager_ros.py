@@ -1,0 +1,150 @@
+"""ROS side of the controller manager: services, /clock in simulation, statistics, the loop.
+
+Services under ``/controller_manager/`` with the controller_manager_msgs interfaces (from
+modbot_msgs): list_controllers, list_controller_types, load_controller, unload_controller,
+switch_controller. Each loaded controller gets its ROS adapter (topics, actions) from its
+``ros_adapter`` attribute. With a simulated hardware (one that has ``advance`` and ``sim_time``)
+the loop advances physics by exactly one period per cycle and publishes /clock; the pace against
+wall time is ``real_time_factor`` (0 = as fast as possible). On real hardware it runs at the rate
+on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
+second.
+"""
+import importlib
+import time as _time
+
+import rospy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rosgraph_msgs.msg import Clock
+
+from modbot_control.errors import ControlError
+from modbot_msgs.msg import ControllerState, HardwareInterfaceResources
+from modbot_msgs.srv import (ListControllers, ListControllersResponse, ListControllerTypes,
+                             ListControllerTypesResponse, LoadController, LoadControllerResponse, SwitchController,
+                             SwitchControllerResponse, UnloadController, UnloadControllerResponse)
+
+INTERFACE_TYPES = {"position": "hardware_interface::PositionJointInterface",
+                   "velocity": "hardware_interface::VelocityJointInterface",
+                   "effort": "hardware_interface::EffortJointInterface"}
+
+
+def ros_params(name):
+    """A controller's parameters: the dict under /<name>/ on the parameter server."""
+    key = f"/{name}"
+    return rospy.get_param(key) if rospy.has_param(key) else None
+
+
+class ControllerManagerRos:
+    def __init__(self, manager, ns="/controller_manager", real_time_factor=1.0):
+        self.m, self.ns = manager, ns
+        self.real_time_factor = real_time_factor
+        self.simulated = hasattr(manager.hw, "advance") and hasattr(manager.hw, "sim_time")
+        self.adapters = {}
+        manager.log = rospy.logwarn
+        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=1) if self.simulated else None
+        self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
+        self.services = [
+            rospy.Service(f"{ns}/list_controllers", ListControllers, self._list),
+            rospy.Service(f"{ns}/list_controller_types", ListControllerTypes, self._types),
+            rospy.Service(f"{ns}/load_controller", LoadController, self._load),
+            rospy.Service(f"{ns}/unload_controller", UnloadController, self._unload),
+            rospy.Service(f"{ns}/switch_controller", SwitchController, self._switch),
+        ]
+
+    # services
+    def _list(self, _):
+        out = []
+        for name, state, type_name, claims in self.m.list():
+            out.append(ControllerState(name=name, state=state, type=type_name, claimed_resources=[
+                HardwareInterfaceResources(hardware_interface=INTERFACE_TYPES[i], resources=sorted(j))
+                for i, j in sorted(claims.items())]))
+        return ListControllersResponse(controller=out)
+
+    def _types(self, _):
+        types = self.m.types()
+        return ListControllerTypesResponse(types=types, base_classes=["controller_interface::ControllerBase"] * len(types))
+
+    def _load(self, req):
+        try:
+            controller = self.m.load(req.name)
+        except ControlError as e:
+            rospy.logerr(f"load_controller: {e}")
+            return LoadControllerResponse(ok=False)
+        path = getattr(controller, "ros_adapter", None)
+        if path:
+            module, _, cls = path.partition(":")
+            try:
+                self.adapters[req.name] = getattr(importlib.import_module(module), cls)(controller, f"/{req.name}")
+            except Exception as e:      # a broken adapter must not leave a half-loaded controller
+                self.m.unload(req.name)
+                rospy.logerr(f"load_controller: '{req.name}': its ROS interface failed: {e}")
+                return LoadControllerResponse(ok=False)
+        rospy.loginfo(f"loaded controller '{req.name}' ({self.m.controllers[req.name].type_name})")
+        return LoadControllerResponse(ok=True)
+
+    def _unload(self, req):
+        try:
+            self.m.unload(req.name)
+        except ControlError as e:
+            rospy.logerr(f"unload_controller: {e}")
+            return UnloadControllerResponse(ok=False)
+        adapter = self.adapters.pop(req.name, None)
+        if adapter is not None:
+            adapter.shutdown()
+        return UnloadControllerResponse(ok=True)
+
+    def _switch(self, req):
+        try:
+            self.m.switch(req.start_controllers, req.stop_controllers, req.strictness, req.start_asap,
+                          req.timeout, wait=lambda event, timeout: event.wait(timeout if timeout else 30.0))
+        except ControlError as e:
+            rospy.logerr(f"switch_controller: {e}")
+            return SwitchControllerResponse(ok=False)
+        return SwitchControllerResponse(ok=True)
+
+    # the loop
+    def spin(self, rate):
+        period = 1.0 / rate
+        self.m.period = self.m.stats.period = period
+        wall_start, next_stats = _time.monotonic(), _time.monotonic() + 1.0
+        ticks = 0
+        while not rospy.is_shutdown():
+            t = self.m.hw.sim_time if self.simulated else rospy.get_time()
+            if self.simulated:
+                self.clock_pub.publish(Clock(clock=rospy.Time.from_sec(t)))
+            started = _time.perf_counter()
+            self.m.cycle(t, period)
+            if self.simulated:
+                self.m.hw.advance(period)
+            elif _time.perf_counter() - started > period:
+                rospy.logwarn_throttle(5.0, f"controller_manager: a cycle took "
+                                            f"{(_time.perf_counter() - started) * 1e3:.2f} ms, longer than the "
+                                            f"{period * 1e3:.2f} ms period (see {self.ns}/statistics)")
+            ticks += 1
+            now = _time.monotonic()
+            if now >= next_stats:
+                self._publish_stats()
+                next_stats = now + 1.0
+            if self.simulated and self.real_time_factor <= 0:
+                continue
+            target = wall_start + ticks * period / (self.real_time_factor if self.simulated else 1.0)
+            delay = target - _time.monotonic()
+            if delay > 0:
+                _time.sleep(delay)
+            elif delay < -0.5:                  # far behind (e.g. a stall): do not try to catch up
+                wall_start, ticks = _time.monotonic(), 0
+
+    def _publish_stats(self):
+        s = self.m.stats.summary()
+        level = DiagnosticStatus.WARN if s.get("overruns", 0) and s.get("cycle_p99", 0) > self.m.period \
+            else DiagnosticStatus.OK
+        status = DiagnosticStatus(level=level, name="controller_manager loop", hardware_id=type(self.m.hw).__name__,
+                                  message=f"{s.get('achieved_rate', 0):.1f} Hz",
+                                  values=[KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v))
+                                          for k, v in sorted(s.items())])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = rospy.Time.from_sec(self.m.hw.sim_time) if self.simulated else rospy.Time.now()
+        self.stats_pub.publish(msg)
+
+    def shutdown(self):
+        for adapter in self.adapters.values():
+            adapter.shutdown()
