@@ -11,4 +11,5 @@
   <exec_depend>modbot_description</exec_depend>
   <exec_depend>rospy</exec_depend>
   <exec_depend>actionlib</exec_depend>
+  <exec_depend>python3-serial</exec_depend>
 </package>
