@@ -1,21 +1,14 @@
-"""The gripper's four-bar: §2.3.1's synthesis and the position analysis built on it."""
+"""The gripper's four-bar: the position analysis built on §2.3.1's synthesis."""
 import cmath
 import math
 
 import numpy as np
 import pytest
 
-from modbot_description import GripperKinematics, load_library, synthesize_dyad
+from modbot_description import GripperKinematics, load_library
 
 PARAMS = load_library().gripper.fourbar
 P = [(-0.01998, 0.02005), (0.00236, 0.04036)]       # errata's reading of P1, P2
-
-
-def test_synthesis_reproduces_the_printed_link_lengths():
-    l1, l4 = synthesize_dyad(P, [3.0018, 1.6158])       # eqs. 2.13-2.23
-    l2, l3 = synthesize_dyad(P, [0.0, 0.0])             # eqs. 2.29-2.39
-    printed = (0.0171024, 0.0435236, 0.0186503, 0.0236277)
-    assert (l1, l2, l3, l4) == pytest.approx(printed, abs=4e-7)
 
 
 def test_the_two_poses_agree_on_the_ground_link():

@@ -16,7 +16,7 @@ from modbot_description.fourbar import FINGER_JOINTS
 
 EXIT_USAGE = 2
 # Modules that add their own subcommands with register(subparsers); imported when the parser is built.
-COMMAND_MODULES = ("commands_kinematics",)
+COMMAND_MODULES = ("commands_kinematics", "commands_analysis", "commands_cm_ros")
 
 
 def _write(text, path):

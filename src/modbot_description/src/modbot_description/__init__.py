@@ -8,12 +8,12 @@ module's four-bar position analysis.
 from modbot_description.errors import ConfigError
 from modbot_description.library import ModuleLibrary, load_library
 from modbot_description.config import RobotConfig, load_config, shipped_configs
-from modbot_description.fourbar import FourBar, GripperKinematics, synthesize_dyad
+from modbot_description.fourbar import FourBar, GripperKinematics
 from modbot_description.urdf_builder import build_urdf
 from modbot_description.dh import DHRow, DHTable, dh_table
 
 __all__ = [
     "ConfigError", "ModuleLibrary", "load_library", "RobotConfig", "load_config",
-    "shipped_configs", "FourBar", "GripperKinematics", "synthesize_dyad", "build_urdf",
+    "shipped_configs", "FourBar", "GripperKinematics", "build_urdf",
     "DHRow", "DHTable", "dh_table",
 ]

@@ -1,4 +1,6 @@
-"""The gripper module's four-bar fingers (thesis §2.3.1): synthesis and position analysis.
+"""The gripper module's four-bar fingers (thesis §2.3.1): position analysis.
+
+The synthesis that gives the link lengths is ``modbot_kdl.synthesis``.
 
 Each finger is a four-bar in its own plane (mechanism coordinates x, y): ``l1`` is the ground link
 from the crank pivot A (the origin) to the rocker pivot D, ``l2`` the crank A→B driven by the
@@ -17,27 +19,6 @@ SIDES = ("left", "right")
 # Passive finger joints and links, named as in the thesis' MoveIt configuration (Appendix B).
 FINGER_JOINTS = {side: {"l2": f"base_{side[0]}l2_joint", "l3": f"{side[0]}l2_{side[0]}l3_joint",
                         "l4": f"base_{side[0]}l4_joint"} for side in SIDES}
-
-
-def synthesize_dyad(points, angles):
-    """Two-position dyad synthesis (eqs. 2.13-2.23, identically 2.29-2.39).
-
-    ``points`` are the precision points P_i = (x, y), ``angles`` the prescribed angle of the dyad's
-    second link at each. Solves ``p1 + |P_i|² p2 = Px cos θ + Py sin θ`` (eq. 2.20) and returns the
-    link lengths ``(first, second)`` = ``(sqrt(l² − 2 p1 l), l = 1/(2 p2))`` (eqs. 2.22-2.23).
-
-    >>> P = [(-0.01998, 0.02005), (0.00236, 0.04036)]
-    >>> [round(l, 6) for l in synthesize_dyad(P, [3.0018, 1.6158])]   # l1, l4
-    [0.017103, 0.023627]
-    """
-    A = np.array([[1.0, px * px + py * py] for px, py in points])
-    b = np.array([px * math.cos(t) + py * math.sin(t) for (px, py), t in zip(points, angles)])
-    p1, p2 = np.linalg.solve(A, b)
-    second = 1.0 / (2.0 * p2)
-    first_sq = second * second - 2.0 * p1 * second
-    if p2 <= 0 or first_sq <= 0:
-        raise ValueError("these precision poses admit no dyad (eq. 2.23 has no real solution)")
-    return math.sqrt(first_sq), second
 
 
 class FourBar:
