@@ -6,6 +6,7 @@ find_package(catkin REQUIRED COMPONENTS
   std_msgs
   actionlib_msgs
   trajectory_msgs
+  geometry_msgs
 )
 
 add_message_files(
@@ -26,6 +27,9 @@ add_service_files(
   QueryTrajectoryState.srv
   SwitchController.srv
   UnloadController.srv
+  SpawnObject.srv
+  RemoveObject.srv
+  GetObjectPose.srv
 )
 
 add_action_files(
@@ -39,8 +43,9 @@ generate_messages(
   std_msgs
   actionlib_msgs
   trajectory_msgs
+  geometry_msgs
 )
 
 catkin_package(
-  CATKIN_DEPENDS message_runtime std_msgs actionlib_msgs trajectory_msgs
+  CATKIN_DEPENDS message_runtime std_msgs actionlib_msgs trajectory_msgs geometry_msgs
 )

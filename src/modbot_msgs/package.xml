@@ -19,6 +19,7 @@
   <depend>std_msgs</depend>
   <depend>actionlib_msgs</depend>
   <depend>trajectory_msgs</depend>
+  <depend>geometry_msgs</depend>
 
   <exec_depend>message_runtime</exec_depend>
 </package>

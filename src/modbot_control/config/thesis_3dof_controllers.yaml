@@ -4,16 +4,19 @@ joint_state_controller:
   type: modbot_control/JointStateController
   publish_rate: 50
 
-# Position interface: the servos' own position loops follow the interpolated trajectory.
+# Position interface: the servos' own position loops follow the interpolated trajectory. With the
+# MX-64's factory position gains (P only) joint 2 sags about 1.6° under the arm's weight, hence
+# the goal tolerance; give the servos a Position I gain, or use the velocity or computed torque
+# controller below, for accuracy.
 arm_controller:
   type: position_controllers/JointTrajectoryController
   joints: [joint1, joint2, joint3]
   constraints:
     goal_time: 0.5
     stopped_velocity_tolerance: 0.05
-    joint1: {trajectory: 0.2, goal: 0.02}
-    joint2: {trajectory: 0.2, goal: 0.02}
-    joint3: {trajectory: 0.2, goal: 0.02}
+    joint1: {trajectory: 0.2, goal: 0.05}
+    joint2: {trajectory: 0.2, goal: 0.05}
+    joint3: {trajectory: 0.2, goal: 0.05}
 
 # Velocity interface (thesis §7.1.6, Figs. 5.6/5.7): PD outer loop with velocity feed-forward
 # around the MX-64's velocity PI loop; the outer gains are the thesis' tuned Kp = 5, Kd = 1.

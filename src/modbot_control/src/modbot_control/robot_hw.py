@@ -35,6 +35,7 @@ class JointHandle:
     effort: float = 0.0
     command: Dict[str, float] = field(default_factory=dict)
     active: Optional[str] = None          # the interface the hardware executes
+    saturated: Optional[float] = None     # last velocity-limited position command (None: restart from measured)
 
     def set_command(self, interface, value):
         self.command[interface] = float(value)
@@ -72,7 +73,10 @@ class RobotHW(abc.ABC):
 
     def enforce_limits(self, period):
         """Saturate each active command: position to [lower, upper] and to what the velocity limit
-        allows from the measured position in one period; velocity to ±limit; effort to ±limit."""
+        allows in one period from the previous saturated command (as ros_control's
+        PositionJointSaturationHandle; from the measured position when the interface starts —
+        clamping around the measurement instead would let a sagging joint drag its command down);
+        velocity to ±limit; effort to ±limit."""
         for j in self.joints.values():
             if j.active is None or j.active not in j.command:
                 continue
@@ -80,8 +84,10 @@ class RobotHW(abc.ABC):
             if j.active == "position":
                 if period > 0 and math.isfinite(lim.velocity):
                     step = lim.velocity * period
-                    value = min(max(value, j.position - step), j.position + step)
+                    ref = j.position if j.saturated is None else j.saturated
+                    value = min(max(value, ref - step), ref + step)
                 value = min(max(value, lim.lower), lim.upper)
+                j.saturated = value
             elif j.active == "velocity":
                 value = min(max(value, -lim.velocity), lim.velocity)
                 if j.position >= lim.upper:
@@ -109,3 +115,4 @@ class RobotHW(abc.ABC):
             self.joints[joint].active = None
         for joint, interface in start.items():
             self.joints[joint].active = interface
+            self.joints[joint].saturated = None

@@ -1,0 +1,98 @@
+"""The controller manager on SimHW with a live rosmaster: real actionlib goals, switches, services."""
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from conftest import REPO, stop
+
+CONTROLLERS = os.path.join(REPO, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
+CLIENT = os.path.join(os.path.dirname(__file__), "jtc_client.py")
+
+
+@pytest.fixture
+def sim(ros_master, tmp_path):
+    """controller_manager (sim, thesis_3dof) + spawner for joint_state_controller, arm_controller."""
+    env = dict(ros_master)
+    subprocess.run(["rosparam", "set", "/use_sim_time", "true"], env=env, check=True)
+    log = open(tmp_path / "cm.log", "w")
+    cm = subprocess.Popen(["rosrun", "modbot_control", "controller_manager", "_hardware:=sim",
+                           "_config:=thesis_3dof", f"_controllers:={CONTROLLERS}"], env=env, stdout=log, stderr=log)
+    spawner = subprocess.Popen(["rosrun", "modbot_control", "spawner", "joint_state_controller", "arm_controller",
+                                "--no-unload"], env=env, stdout=log, stderr=log)
+    try:
+        yield env, tmp_path / "cm.log"
+    finally:
+        stop(spawner)
+        stop(cm)
+        log.close()
+
+
+def client(env, scenario, timeout=90):
+    r = subprocess.run([sys.executable, CLIENT, scenario], env=env, capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+SUCCEEDED, PREEMPTED, ABORTED, REJECTED = 3, 2, 4, 5
+
+
+def test_goal_reaches_its_target(sim):
+    env, _ = sim
+    out = client(env, "goal")
+    assert out["state"] == SUCCEEDED and out["error_code"] == 0
+    assert out["final"] == pytest.approx(out["target"], abs=math.radians(2.0))   # factory P-only servo sag
+
+
+def test_second_goal_preempts_the_first(sim):
+    env, _ = sim
+    out = client(env, "preempt")
+    assert out["first"]["state"] == PREEMPTED
+    assert out["second"]["state"] == SUCCEEDED
+    assert out["final"] == pytest.approx([-0.2, 0.1, 0.2], abs=math.radians(2.0))
+
+
+def test_cancel_holds_the_arm(sim):
+    env, _ = sim
+    out = client(env, "cancel")
+    assert out["state"] == PREEMPTED
+    assert out["later"] == pytest.approx(out["held"], abs=math.radians(0.2))
+
+
+def test_invalid_goals_get_their_codes(sim):
+    env, _ = sim
+    out = client(env, "invalid")
+    assert out["unknown_joint"]["state"] == REJECTED and out["unknown_joint"]["error_code"] == -2
+    for key in ("size", "times", "limits"):
+        assert out[key]["state"] == REJECTED and out[key]["error_code"] == -1, key
+    assert out["old"]["state"] == REJECTED and out["old"]["error_code"] == -3
+    assert "joint1 position 7.0000 rad is beyond its limits" in out["limits"]["error_string"]
+
+
+def test_switch_to_computed_torque_mid_motion_does_not_jump(sim):
+    env, log = sim
+    loader = subprocess.Popen(["rosrun", "modbot_control", "spawner", "--stopped", "--no-unload",
+                               "computed_torque_controller"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = client(env, "switch")
+    finally:
+        stop(loader)
+    assert out["ok"], log.read_text()
+    jump = max(abs(a - b) for q in out["after"] for a, b in zip(q, out["before"]))
+    assert math.degrees(jump) <= 0.5
+
+
+def test_list_controllers_shows_claimed_resources(sim):
+    env, _ = sim
+    deadline = time.time() + 60
+    while True:
+        out = client(env, "list")
+        if out.get("arm_controller", {}).get("state") == "running" or time.time() > deadline:
+            break
+        time.sleep(0.5)
+    assert out["arm_controller"]["claimed"] == {"hardware_interface::PositionJointInterface": ["joint1", "joint2", "joint3"]}
+    assert out["joint_state_controller"]["claimed"] == {}
