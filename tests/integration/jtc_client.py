@@ -14,8 +14,11 @@ from actionlib_msgs.msg import GoalStatus
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from modbot_msgs.msg import FollowJointTrajectoryAction, FollowJointTrajectoryGoal, JointTolerance
-from modbot_msgs.srv import ListControllers, SwitchController, SwitchControllerRequest
+from diagnostic_msgs.msg import DiagnosticArray
+
+from modbot_msgs.msg import (FollowJointTrajectoryAction, FollowJointTrajectoryGoal, JointTolerance,
+                             JointTrajectoryControllerState)
+from modbot_msgs.srv import ListControllers, QueryTrajectoryState, SwitchController, SwitchControllerRequest
 
 JOINTS = ["joint1", "joint2", "joint3"]
 
@@ -125,6 +128,13 @@ def main(scenario):
         out = {c.name: {"state": c.state, "type": c.type,
                         "claimed": {x.hardware_interface: list(x.resources) for x in c.claimed_resources}}
                for c in r.controller}
+        rospy.wait_for_service("/arm_controller/query_state", timeout=30)
+        q = rospy.ServiceProxy("/arm_controller/query_state", QueryTrajectoryState)(time=rospy.Time.now())
+        state = rospy.wait_for_message("/arm_controller/state", JointTrajectoryControllerState, timeout=10)
+        stats = rospy.wait_for_message("/controller_manager/statistics", DiagnosticArray, timeout=10)
+        out["query_state"] = {"name": list(q.name), "position": list(q.position)}
+        out["state_topic"] = {"joint_names": list(state.joint_names), "actual": list(state.actual.positions)}
+        out["statistics"] = {kv.key: kv.value for kv in stats.status[0].values}
     print(json.dumps(out))
 
 

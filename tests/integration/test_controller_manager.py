@@ -96,3 +96,12 @@ def test_list_controllers_shows_claimed_resources(sim):
         time.sleep(0.5)
     assert out["arm_controller"]["claimed"] == {"hardware_interface::PositionJointInterface": ["joint1", "joint2", "joint3"]}
     assert out["joint_state_controller"]["claimed"] == {}
+    assert out["query_state"]["name"] == ["joint1", "joint2", "joint3"]
+    assert out["query_state"]["position"] == pytest.approx([0.0, 0.0, 0.0], abs=math.radians(2.0))  # holding (sagged) start
+    assert out["state_topic"]["joint_names"] == ["joint1", "joint2", "joint3"]
+    assert float(out["statistics"]["achieved_rate"]) > 100.0 and int(out["statistics"]["cycles"]) > 0
+    r = subprocess.run(["modbot", "cm", "status", "--json"], env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    status = json.loads(r.stdout)
+    assert {c["name"]: c["state"] for c in status["controllers"]}["arm_controller"] == "running"
+    assert "cycle_p99" in status["loop"]
