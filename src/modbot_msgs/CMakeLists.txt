@@ -17,6 +17,7 @@ add_message_files(
   JointControllerState.msg
   JointTolerance.msg
   JointTrajectoryControllerState.msg
+  MotionGoal.msg
 )
 
 add_service_files(
@@ -30,6 +31,14 @@ add_service_files(
   SpawnObject.srv
   RemoveObject.srv
   GetObjectPose.srv
+  Plan.srv
+  Ptp.srv
+  Lin.srv
+  Execute.srv
+  SceneAdd.srv
+  SceneObject.srv
+  SceneAttach.srv
+  SceneList.srv
 )
 
 add_action_files(

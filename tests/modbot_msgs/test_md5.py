@@ -124,13 +124,17 @@ def test_service_md5_matches_published_original(name):
     assert cls._md5sum == PUBLISHED_SRV_MD5[name]
 
 
+# modbot's own interfaces (no ROS original to match): the planner's goal message.
+OWN_MESSAGES = {"MotionGoal"}
+
+
 def test_every_generated_message_is_covered():
-    """A newly added definition must also get a published md5 in the table."""
+    """A newly added copy of a ROS definition must also get a published md5 in the table."""
     generated = {
         n for n, c in vars(modbot_msg).items()
         if isinstance(c, type) and issubclass(c, genpy.Message)
     }
-    assert generated == set(PUBLISHED_MSG_MD5)
+    assert generated - OWN_MESSAGES == set(PUBLISHED_MSG_MD5)
 
 
 def test_switch_controller_is_the_noetic_definition():
