@@ -4,4 +4,4 @@ find_package(catkin REQUIRED)
 catkin_python_setup()
 catkin_package()
 
-catkin_install_python(PROGRAMS nodes/emulator DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+catkin_install_python(PROGRAMS nodes/emulator nodes/gripper_server DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
