@@ -155,6 +155,11 @@ class RobotModel:
         s = self.singular_values(q)
         return bool(s[-1] <= tol * s[0]) if s[0] > 0 else True
 
+    def ik(self, pose, seed=None, **options):
+        """Inverse kinematics of the tip (a 4x4 pose in base_link): ``modbot_kdl.ik.solve``."""
+        from modbot_kdl.ik import solve
+        return solve(self, pose, seed=seed, **options)
+
     # dynamics
     def rnea(self, q, qd, qdd, f_ext=None):
         """Inverse dynamics τ = M q̈ + C q̇ + G (eq. 3.41) by recursive Newton-Euler (KDL RNE).
