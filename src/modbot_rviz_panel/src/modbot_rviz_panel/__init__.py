@@ -1,4 +1,22 @@
-"""modbot_rviz_panel: the operator panel (jog, teach, program).
+"""modbot_rviz_panel: the operator panel's core — taught points, the program language, the runner.
 
-This package is laid out and built, but holds no code yet: its issue fills it.
+    from modbot_rviz_panel import PointStore, parse_program, Runner
+
+* `PointStore`: the SQLite database of taught points shared by the panel and user code
+  (``points.py``).
+* `parse_program` / `check_program`: the ``PTP P1 P2 VEL 50;`` language (``program.py``,
+  grammar in ``docs/program_language.md``); `ProgramError` is the package's error type.
+* `Runner`: runs a parsed program on a motion backend with pause, resume, stop and single
+  step (``runner.py``). ``backend_ros.RosBackend`` (imported on its own: it needs rospy) is the
+  backend that moves the robot through the planner and the gripper action.
+
+Nothing here imports rospy.
 """
+from modbot_rviz_panel.program import (DEFAULT_VELOCITY, Diagnostic, Program, ProgramError, check_program,
+                                       parse_program)
+from modbot_rviz_panel.points import DEFAULT_PATH, Point, PointError, PointStore, Pose
+from modbot_rviz_panel.runner import BackendError, DryRunBackend, MotionBackend, NothingGripped, RunResult, Runner
+
+__all__ = ["PointStore", "Point", "Pose", "PointError", "DEFAULT_PATH", "parse_program", "check_program", "Program",
+           "ProgramError", "Diagnostic", "DEFAULT_VELOCITY", "Runner", "RunResult", "MotionBackend", "DryRunBackend",
+           "BackendError", "NothingGripped"]
