@@ -40,3 +40,10 @@ computed_torque_controller:
   constraints:
     goal_time: 0.5
     stopped_velocity_tolerance: 0.05
+
+# The simulated gripper's servo (SimHW's gripper_servo, 0..pi rad = the servo's 0..180 deg). The
+# gripper server's sim driver streams its set-points and reads its effort from /joint_states:
+# rosrun modbot_gripper gripper_server _driver:=sim
+gripper_controller:
+  type: modbot_control/JointGroupPositionController
+  joints: [gripper_servo]

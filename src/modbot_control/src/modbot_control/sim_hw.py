@@ -42,7 +42,11 @@ conservative bound: a grasp loads the four finger-carrying joints and saturates 
 Its position and velocity are the crank joints' (a measured angle, where the real gripper reports
 its last command). Without an active command the fingers keep their last target, as the RC servo
 keeps its last pulse; at start that is the open pose (§5.3.6). The four-bar is the shipped module
-library's.
+library's. The finger links are rubber-padded: lateral friction ``FINGER_FRICTION`` = 1.0 (Bullet
+multiplies the two coefficients, so an object's ``friction`` is its friction on the fingers, as
+on the ground), with friction anchors. With pybullet's default of 0.5 a box pinched by the
+fingertips slips out: the tips press on its top edges at 12-45° below the horizontal, and such
+a wedge holds only while the friction coefficient exceeds the tangent of its angle.
 
 Objects: boxes, cylinders and spheres with pose, size, mass and friction rest on a static ground
 plane at z = 0 of friction 1 (Bullet multiplies the two coefficients, so an object's ``friction``
@@ -81,6 +85,7 @@ ACTUATED = ("revolute", "continuous", "prismatic")
 SHAPES = {"box": ("x y z edge lengths", 3), "cylinder": ("radius and length", 2), "sphere": ("radius", 1)}
 GROUND_FRICTION = 1.0
 RATIO_STEP_DEG = 0.01             # finite-difference step of the four-bar ratios
+FINGER_FRICTION = 1.0             # the finger links' lateral friction (rubber pads; pybullet's default is 0.5)
 
 
 def _finite(x):
@@ -249,6 +254,8 @@ class SimHW(RobotHW):
             "crank_ratio": math.radians(kin.servo_closed - kin.servo_open) / (kin.crank_closed - kin.crank_open),
             "target": None,
         }
+        for index in self._gripper["index"]:          # a finger joint's index is its child link's
+            self._call(pybullet.changeDynamics, self.body, index, lateralFriction=FINGER_FRICTION, frictionAnchor=1)
         self._set_gripper_target(math.radians(kin.servo_open))
 
     # the gripper's four-bar

@@ -1,6 +1,7 @@
 """ROS side of the gripper server: actionlib, services, ``/joint_states`` and parameters.
 
     rosrun modbot_gripper gripper_server _port:=/dev/ttyACM0
+    rosrun modbot_gripper gripper_server _driver:=sim          # SimHW's gripper_servo
 
 - ``~gripper_action`` (``/gripper/gripper_action``): ``modbot_msgs/GripperCommand``, field for
   field control_msgs' GripperCommand. A goal outside the reachable opening is *rejected*, and
@@ -13,9 +14,11 @@
 - ``/joint_states``: the six passive finger joints (four-bar kinematics of the servo angle), at
   ``publish_rate`` while states arrive.
 
-Private parameters (defaults): ``port`` (/dev/ttyACM0), ``baud`` (115200), ``retry`` (false: a
-missing port at start-up is one line on stderr and exit code 2; true: wait until it
-appears), ``reply_timeout`` (0.2 s per request), ``retries`` (2), ``boot_timeout`` (2.5 s),
+Private parameters (defaults): ``driver`` (serial: the Arduino or its emulator on ``port``; sim:
+the simulated gripper through ``gripper_controller``, `modbot_gripper.sim_driver_ros`, which lists
+its own parameters and defaults; its thresholds are in N·m), ``port`` (/dev/ttyACM0), ``baud``
+(115200), ``retry`` (false: a missing port at start-up is one line on stderr and exit code 2;
+true: wait until it appears), ``reply_timeout`` (0.2 s per request), ``retries`` (2), ``boot_timeout`` (2.5 s),
 ``open_angle``/``close_angle`` (the four-bar's 0/180 deg), ``current_threshold`` (0.8 A, for
 ``max_effort`` = 0), ``min_current_threshold`` (0.4 A), ``max_current_threshold`` (1.4 A),
 ``idle_current`` (0.010 A), ``stall_current`` (1.5 A), ``stall_torque`` (the module library's
@@ -175,16 +178,25 @@ def build_from_params():
         feedback_period=1.0 / _rate("feedback_rate", 10.0),
         reconnect_interval=_param("reconnect_interval", 1.0))
     config.check(kin)
-    load = ServoCurrentModel(_param("stall_torque", float(library.servo["stall_torque"])),
-                             idle_a=_param("idle_current", IDLE_CURRENT_A), stall_a=_param("stall_current", STALL_CURRENT_A))
+    stall_torque = _param("stall_torque", float(library.servo["stall_torque"]))
+    kind = _param("driver", "serial", str)
+    if kind == "sim":
+        from modbot_gripper import sim_driver_ros
+        load, thresholds, driver = sim_driver_ros.from_params(_param, stall_torque)
+    elif kind == "serial":
+        load = ServoCurrentModel(stall_torque, idle_a=_param("idle_current", IDLE_CURRENT_A),
+                                 stall_a=_param("stall_current", STALL_CURRENT_A))
+        thresholds = (DEFAULT_THRESHOLD_A, MIN_THRESHOLD_A, MAX_THRESHOLD_A)
+        driver = GripperDriver(_param("port", "/dev/ttyACM0", str), baud=_param("baud", 115200, int),
+                               timeout=_param("reply_timeout", 0.2), retries=_param("retries", 2, int),
+                               boot_timeout=_param("boot_timeout", 2.5))
+    else:
+        raise GripperError(f"parameter ~driver: {kind!r} is neither serial nor sim")
     calibration = EffortCalibration.for_gripper(
         kin, load, config.open_deg, config.close_deg,
-        default_threshold_a=_param("current_threshold", DEFAULT_THRESHOLD_A),
-        min_threshold_a=_param("min_current_threshold", MIN_THRESHOLD_A),
-        max_threshold_a=_param("max_current_threshold", MAX_THRESHOLD_A))
-    driver = GripperDriver(_param("port", "/dev/ttyACM0", str), baud=_param("baud", 115200, int),
-                           timeout=_param("reply_timeout", 0.2), retries=_param("retries", 2, int),
-                           boot_timeout=_param("boot_timeout", 2.5))
+        default_threshold_a=_param("current_threshold", thresholds[0]),
+        min_threshold_a=_param("min_current_threshold", thresholds[1]),
+        max_threshold_a=_param("max_current_threshold", thresholds[2]))
     core = GripperCore(driver, kin, calibration, config, log=_rospy_log)
     return core, driver, _rate("publish_rate", 20.0), _param("retry", False, bool)
 
@@ -208,8 +220,8 @@ def main(node_name="gripper"):
             break
         except GripperError as e:
             if not retry:
-                print(f"gripper_server: {e} (is the gripper plugged in? _retry:=true waits for it)",
-                      file=sys.stderr, flush=True)
+                hint = "is the gripper plugged in?" if isinstance(driver, GripperDriver) else "is the simulation up?"
+                print(f"gripper_server: {e} ({hint} _retry:=true waits for it)", file=sys.stderr, flush=True)
                 return 2
             if not warned:
                 rospy.logwarn(f"{e}; retrying every {core.config.reconnect_interval:g} s (~retry is true)")
@@ -221,12 +233,14 @@ def main(node_name="gripper"):
         driver.close()
         return 0
     info, cal = driver.info, core.cal
+    u = cal.load.unit
     node = GripperServerRos(core, publish_rate)
-    rospy.loginfo(f"gripper: serving {rospy.resolve_name(node.server.ns)} on {driver.port} (firmware {info.firmware_version[0]}."
-                  f"{info.firmware_version[1]}, protocol v{info.protocol_version}); opening "
-                  f"[{core.min_opening * 1e3:.1f}, {core.max_opening * 1e3:.1f}] mm; max_effort -> current "
-                  f"{cal.load.idle_a:g} A + {cal.amps_per_newton * 1e3:.2f} mA/N, clamped to "
-                  f"[{cal.min_threshold_a:g}, {cal.max_threshold_a:g}] A, 0 -> {cal.default_threshold_a:g} A")
+    what = (f"firmware {info.firmware_version[0]}.{info.firmware_version[1]}, protocol v{info.protocol_version}"
+            if isinstance(driver, GripperDriver) else driver.describe())
+    rospy.loginfo(f"gripper: serving {rospy.resolve_name(node.server.ns)} on {driver.port} ({what}); opening "
+                  f"[{core.min_opening * 1e3:.1f}, {core.max_opening * 1e3:.1f}] mm; max_effort -> {cal.load.name} "
+                  f"{cal.load.idle_a:g} {u} + {cal.amps_per_newton * 1e3:.2f} m{u}/N, clamped to "
+                  f"[{cal.min_threshold_a:g}, {cal.max_threshold_a:g}] {u}, 0 -> {cal.default_threshold_a:g} {u}")
     try:
         rospy.spin()
     finally:
