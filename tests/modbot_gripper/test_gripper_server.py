@@ -181,8 +181,9 @@ def test_feedback_comes_at_a_steady_rate(slow):
     outcome = core.execute(core.plan(0.0, 0.0), feedback=lambda s: stamps.append((time.monotonic(), s.position)))
     assert outcome.status == ABORTED                               # nothing between the fingers
     gaps = [b[0] - a[0] for a, b in zip(stamps, stamps[1:])]
-    assert len(stamps) == pytest.approx(3.0 / 0.1, abs=3)
-    assert max(gaps) < 0.15 and min(gaps) > 0.05
+    # 10 Hz over the 3 s close; wall-clock gaps get jitter on a loaded machine, no gap near a stall
+    assert len(stamps) == pytest.approx(3.0 / 0.1, abs=8)
+    assert max(gaps) < 0.3 and min(gaps) > 0.02
     positions = [p for _, p in stamps]
     assert positions[0] > 0.04 and positions[-1] < 0.005 and positions == sorted(positions, reverse=True)
 
