@@ -102,6 +102,9 @@ def main():
     if not c.client.wait_for_server(rospy.Duration(30)):
         print(json.dumps({"ready": False}), flush=True)
         return 1
+    deadline = time.time() + 10.0            # wait_for_server does not wait for the feedback connection
+    while c.client.feedback_sub.get_num_connections() < 1 and time.time() < deadline:
+        time.sleep(0.01)
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         cmd = json.loads(line)
