@@ -3,3 +3,5 @@ project(modbot_control)
 find_package(catkin REQUIRED)
 catkin_python_setup()
 catkin_package()
+
+catkin_install_python(PROGRAMS nodes/dxl_emulator DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})

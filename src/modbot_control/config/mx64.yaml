@@ -11,7 +11,7 @@ rotor_inertia: 7.0e-8         # kg·m² at the motor (assumed: a 12 V coreless m
 viscous_friction: 0.0         # N·m/(rad/s) at the output beyond the back-EMF (assumed: none)
 pwm_limit: 885                # register units, 100 % duty
 current_limit: 1941           # register units (× 3.36 mA = 6.52 A)
-velocity_limit: 1023          # register units (× 0.229 rpm)
+velocity_limit: 435             # register units (× 0.229 rpm; the e-Manual's initial Velocity Limit)
 current_time_constant: 0.001  # s, first-order lag of the internal current loop (assumed)
 gains:                        # factory defaults (register values)
   position_p: 850

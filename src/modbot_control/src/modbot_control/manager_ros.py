@@ -15,6 +15,7 @@ import time as _time
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger, TriggerResponse
 
 from modbot_control.errors import ControlError
 from modbot_msgs.msg import ControllerState, HardwareInterfaceResources
@@ -42,6 +43,10 @@ class ControllerManagerRos:
         manager.log = rospy.logwarn
         self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=1) if self.simulated else None
         self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
+        self.faulty = hasattr(manager.hw, "pop_faults")       # hardware that reports faults (the servo bus)
+        if self.faulty:
+            self.diag_pub = rospy.Publisher("/diagnostics", DiagnosticArray, queue_size=1)
+            self.enable_srv = rospy.Service(f"{ns}/enable", Trigger, self._enable)
         self.services = [
             rospy.Service(f"{ns}/list_controllers", ListControllers, self._list),
             rospy.Service(f"{ns}/list_controller_types", ListControllerTypes, self._types),
@@ -121,8 +126,12 @@ class ControllerManagerRos:
                                             f"{period * 1e3:.2f} ms period (see {self.ns}/statistics)")
             ticks += 1
             now = _time.monotonic()
+            if self.faulty:
+                self._handle_faults()
             if now >= next_stats:
                 self._publish_stats()
+                if self.faulty:
+                    self._publish_diagnostics()
                 next_stats = now + 1.0
             if self.simulated and self.real_time_factor <= 0:
                 continue
@@ -132,6 +141,44 @@ class ControllerManagerRos:
                 _time.sleep(delay)
             elif delay < -0.5:                  # far behind (e.g. a stall): do not try to catch up
                 wall_start, ticks = _time.monotonic(), 0
+
+    def _handle_faults(self):
+        """A faulty servo: log what and where, stop the trajectory controllers (their joints hold)."""
+        faults = self.m.hw.pop_faults()
+        if not faults:
+            return
+        for fault in faults:
+            rospy.logerr(f"hardware fault: {fault}")
+        running = [n for n, c in self.m.controllers.items()
+                   if c.state == "running" and getattr(c.controller, "claims", None)]
+        if running:
+            try:
+                self.m.switch([], running, strictness=1)
+                rospy.logerr(f"stopped {', '.join(running)}: the joints hold; call {self.ns}/enable once fixed")
+            except ControlError as e:
+                rospy.logerr(f"could not stop the controllers after a fault: {e}")
+
+    def _enable(self, _):
+        try:
+            self.m.hw.enable()
+        except ControlError as e:
+            return TriggerResponse(success=False, message=str(e))
+        return TriggerResponse(success=True, message="hardware enabled; start the controllers again")
+
+    def _publish_diagnostics(self):
+        d = self.m.hw.diagnostics()
+        bus = DiagnosticStatus(name="dynamixel bus", hardware_id=str(d.get("port")),
+                               level=DiagnosticStatus.OK if d.get("state") == "running" else DiagnosticStatus.ERROR,
+                               message=str(d.get("state")),
+                               values=[KeyValue(key=k, value=str(v)) for k, v in sorted(d.items()) if k != "servos"])
+        servos = [DiagnosticStatus(name=f"dynamixel {name}", hardware_id=f"id {s['id']}",
+                                   level=DiagnosticStatus.ERROR if s.get("fault") else DiagnosticStatus.OK,
+                                   message=s.get("fault") or "ok",
+                                   values=[KeyValue(key=k, value=str(v)) for k, v in sorted(s.items())])
+                  for name, s in sorted(d.get("servos", {}).items())]
+        msg = DiagnosticArray(status=[bus] + servos)
+        msg.header.stamp = rospy.Time.now()
+        self.diag_pub.publish(msg)
 
     def _publish_stats(self):
         s = self.m.stats.summary()

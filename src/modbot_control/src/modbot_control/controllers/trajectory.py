@@ -111,6 +111,7 @@ class JointTrajectoryController(Controller):
         self._goal: Optional[ActiveGoal] = None
         self.last = None            # (time, desired, actual, error) of the last cycle
         self.time = 0.0
+        self.running = False
 
     # the control law
     def _init_law(self):
@@ -148,8 +149,10 @@ class JointTrajectoryController(Controller):
         for pid in getattr(self, "pids", []):
             pid.reset()
         self.time = time
+        self.running = True
 
     def stopping(self, time):
+        self.running = False
         with self._lock:
             if self._goal is not None and not self._goal.done:
                 self._finish(self._goal, "aborted", INVALID_GOAL, "controller stopped")
@@ -208,6 +211,8 @@ class JointTrajectoryController(Controller):
     # goals (called from other threads)
     def submit(self, goal: TrajectoryGoal, now: float) -> ActiveGoal:
         """Accept a goal (replacing the current one at ``now``) or raise GoalRejected saying why."""
+        if not self.running:
+            raise GoalRejected(INVALID_GOAL, f"controller '{self.name}' is not running")
         index = self._check_joints(goal.joint_names)
         if not goal.points:
             self.stop(now)
