@@ -1,0 +1,269 @@
+"""Planning, PTP and LIN as a user sees them: collision-free, at the goal, and failures that say why."""
+import math
+
+import numpy as np
+import pytest
+
+from modbot_description import build_urdf, load_config
+from modbot_planner.collision import CollisionChecker
+from modbot_planner.errors import PlanningError
+from modbot_planner.goals import JointGoal, NamedGoal, PoseGoal
+from modbot_planner.motions import rotation
+from modbot_planner.planner import Planner
+from modbot_planner.scene import Box
+from modbot_planner.timing import cubic_extremes
+
+# thesis_3dof: a box between the two sides the arm moves between, on a table
+BOX = ((0.06, 0.16, 0.3), (0.22, 0.0, 0.4))
+LEFT, RIGHT = np.array([0.9, -0.5, 0.9]), np.array([-0.9, -0.5, 0.9])
+BUDGET = 5.0          # s: generous (the machine is shared); the tests are about answers, not speed
+
+
+def blocked(planner):
+    planner.scene.add_plane("table")
+    planner.scene.add_box("box", *BOX)
+    return planner
+
+
+def executed_states(traj, joint_step):
+    """The controller's motion (cubics between the points), sampled ≤ joint_step apart (rad)."""
+    t = traj.times()
+    peak, _, _, _ = cubic_extremes(t, traj.positions(), traj.velocities())     # exact, per interval
+    states = [traj.points[0].positions]
+    for k, (a, b) in enumerate(zip(t, t[1:])):
+        m = max(1, int(math.ceil(np.linalg.norm(peak[k]) * (b - a) / joint_step)))
+        states += [traj.sample(a + (b - a) * j / m)[0] for j in range(1, m + 1)]
+    return states
+
+
+def test_every_planned_path_is_collision_free_at_a_finer_resolution(p3):
+    coarse = Planner(p3.urdf, acm=p3.acm, resolution=0.05, padding=0.0, seed=3)   # 1 rad between checks
+    try:
+        blocked(coarse)
+        truth = CollisionChecker(p3.urdf, p3.joint_names, p3.acm, coarse.scene, padding=0.0)
+        assert truth.check_motion(LEFT, RIGHT) is not None            # the straight line hits the box
+        extent = float(np.linalg.norm(coarse.model.upper - coarse.model.lower))
+        fine = 0.05 * extent / 100                                      # 100x finer than the planner's
+        for planner in ("RRTConnect", "RRTstar"):
+            plan = coarse.plan(LEFT, JointGoal(RIGHT), planner=planner, time_budget=BUDGET)
+            states = executed_states(plan.trajectory, fine)
+            bad = [truth.describe(q) for q in states if not truth.is_valid(q)]
+            assert not bad, f"{planner}: {bad[:3]}"
+            assert np.abs(states[-1] - RIGHT).max() < 1e-4
+        truth.close()
+    finally:
+        coarse.close()
+
+
+@pytest.mark.parametrize("planner", ["RRTstar", "RRTConnect"])
+def test_plan_goes_around_the_box_to_the_joint_goal(p3, planner):
+    blocked(p3)
+    plan = p3.plan(LEFT, JointGoal(RIGHT), planner=planner, time_budget=BUDGET)
+    assert plan.stop == ("solved" if planner == "RRTConnect" else "converged")
+    assert np.abs(plan.trajectory.points[-1].positions - RIGHT).max() < 1e-4
+    assert len(plan.waypoints) > 2 and plan.path_length > np.linalg.norm(RIGHT - LEFT)
+    assert all(p3.checker.is_valid(q) for q in plan.waypoints)
+    assert plan.message.startswith(f"{planner} to the joint goal: {plan.stop}")
+    t = plan.trajectory.times()
+    assert np.all(np.diff(t) > 0)
+
+
+def test_pose_and_named_goals(p3):
+    p3.add_named_point("ready", [0.4, -0.9, 1.4])
+    plan = p3.plan(np.zeros(3), NamedGoal("ready"), time_budget=BUDGET)
+    assert np.abs(plan.trajectory.points[-1].positions - [0.4, -0.9, 1.4]).max() < 1e-4
+    target = np.array([0.18, 0.12, 0.52])
+    plan = p3.plan(np.zeros(3), PoseGoal(target), planner="RRTConnect", time_budget=BUDGET)
+    reached = p3.model.fk(plan.trajectory.points[-1].positions)[:3, 3]
+    assert np.linalg.norm(reached - target) < 1e-4 and plan.position_only
+
+
+def test_ptp_is_a_synchronised_straight_line_when_free(p3):
+    goal = np.array([1.0, -0.3, 0.6])
+    plan = p3.ptp(np.zeros(3), JointGoal(goal), velocity_scaling=0.5)
+    assert plan.stop == "straight" and not plan.planned_around
+    for p in plan.trajectory.points:
+        f = p.positions / goal
+        assert np.ptp(f) < 1e-9                               # all joints at the same fraction
+    assert np.abs(plan.trajectory.points[-1].positions - goal).max() < 1e-4
+    peak = np.max(np.abs(plan.trajectory.velocities()), axis=0)
+    assert np.all(peak <= 0.5 * p3.velocity_limits + 1e-9)
+    slow = p3.ptp(np.zeros(3), JointGoal(goal), velocity_scaling=0.5, acceleration_scaling=0.25)
+    assert slow.trajectory.duration > plan.trajectory.duration
+
+
+def test_ptp_plans_around_a_colliding_line_and_says_so(p3):
+    blocked(p3)
+    plan = p3.ptp(LEFT, JointGoal(RIGHT), time_budget=BUDGET)
+    assert plan.planned_around and "the straight joint-space line collides" in plan.message
+    assert "box" in plan.message and "planned around with RRTstar" in plan.message
+    assert np.abs(plan.trajectory.points[-1].positions - RIGHT).max() < 1e-4
+
+
+def test_ptp_to_a_cartesian_goal(p6):
+    q_goal = np.array([0.3, -0.6, 0.9, 0.2, -0.8, 0.4])
+    target = p6.model.fk(q_goal)
+    plan = p6.ptp(np.zeros(6), PoseGoal(target), time_budget=BUDGET)
+    reached = p6.model.fk(plan.trajectory.points[-1].positions)
+    assert np.linalg.norm(reached[:3, 3] - target[:3, 3]) < 1e-4
+    assert np.linalg.norm(reached[:3, :3] - target[:3, :3]) < 1e-4
+
+
+def on_line(model, traj, p0, p1):
+    """Largest distance (m) of the executed tool path from the segment p0-p1, and the peak speed (m/s)."""
+    d = p1 - p0
+    worst, speed, prev = 0.0, 0.0, None
+    for t in np.arange(0.0, traj.duration, 0.002):
+        p = model.fk(traj.sample(t)[0])[:3, 3]
+        s = np.clip(np.dot(p - p0, d) / np.dot(d, d), 0.0, 1.0)
+        worst = max(worst, float(np.linalg.norm(p - (p0 + s * d))))
+        if prev is not None:
+            speed = max(speed, float(np.linalg.norm(p - prev)) / 0.002)
+        prev = p
+    return worst, speed
+
+
+def test_lin_follows_the_line_to_the_goal_position_only_on_3_joints(p3):
+    q0 = np.array([0.2, -0.8, 1.2])
+    p0 = p3.model.fk(q0)[:3, 3]
+    goal = p0 + np.array([0.08, -0.12, -0.1])
+    plan = p3.lin(q0, goal, speed=0.05)
+    assert plan.complete and plan.stop == "complete" and plan.position_only
+    assert "position-only" in plan.message
+    end = p3.model.fk(plan.trajectory.points[-1].positions)[:3, 3]
+    assert np.linalg.norm(end - goal) < 1e-4
+    off, speed = on_line(p3.model, plan.trajectory, p0, goal)
+    assert off < 1e-3 and speed <= 0.05 * 1.02
+
+
+def test_lin_slerps_the_orientation_on_6_joints(p6):
+    q0 = np.array([0.2, -1.42, -0.78, 1.42, -1.26, -1.07])
+    T0 = p6.model.fk(q0)
+    T1 = T0.copy()
+    T1[:3, 3] += [0.05, 0.1, -0.05]
+    T1[:3, :3] = T0[:3, :3] @ rotation(np.array([0.0, 0.3, 0.0]))     # 0.3 rad about the tool's y
+    plan = p6.lin(q0, T1, speed=0.1)
+    assert plan.complete and not plan.position_only
+    end = p6.model.fk(plan.trajectory.points[-1].positions)
+    assert np.linalg.norm(end[:3, 3] - T1[:3, 3]) < 1e-4 and np.linalg.norm(end[:3, :3] - T1[:3, :3]) < 1e-4
+    for f in (0.25, 0.5, 0.75):                  # orientation and position advance together (slerp)
+        q = plan.trajectory.sample(f * plan.trajectory.duration)[0]
+        T = p6.model.fk(q)
+        s = np.dot(T[:3, 3] - T0[:3, 3], T1[:3, 3] - T0[:3, 3]) / np.sum((T1[:3, 3] - T0[:3, 3]) ** 2)
+        assert np.linalg.norm(T[:3, :3] - T0[:3, :3] @ rotation(np.array([0.0, 0.3 * s, 0.0]))) < 2e-3
+    off, _ = on_line(p6.model, plan.trajectory, T0[:3, 3], T1[:3, 3])
+    assert off < 1e-3
+
+
+# --- failures: each kind, with its message ----------------------------------------------------
+
+def test_no_ik_for_the_goal(p3):
+    with pytest.raises(PlanningError, match=r"no IK solution for the goal tool0 at \(1\.000, 0\.000, 0\.400\) m: "
+                                            r"out of reach"):
+        p3.plan(np.zeros(3), PoseGoal((1.0, 0.0, 0.4)))
+
+
+def test_goal_in_collision_names_the_pair(p3):
+    blocked(p3)
+    inside = np.array([0.0, -0.3, 0.6])
+    assert "box" in p3.checker.describe(inside)
+    with pytest.raises(PlanningError, match="goal in collision: .*– box"):
+        p3.plan(LEFT, JointGoal(inside))
+    with pytest.raises(PlanningError, match=r"goal in collision: all \d+ IK solutions for tool0 at .* collide"):
+        p3.ptp(LEFT, PoseGoal(BOX[1]))
+
+
+def test_start_in_collision_names_the_pair(p3):
+    blocked(p3)
+    with pytest.raises(PlanningError, match=r"start in collision: \w+ – box \("):
+        p3.plan(np.array([0.0, -0.3, 0.6]), JointGoal(LEFT))
+    with pytest.raises(PlanningError, match="start is outside the joint limits: joint2 = 7.0000 rad"):
+        p3.plan([0.0, 7.0, 0.0], JointGoal(LEFT))
+
+
+def test_time_budget_exceeded(p3):
+    # joint 3 cannot fold through ±π (module 2 and 3 housings collide): q3 = 5 is out of reach from 0
+    with pytest.raises(PlanningError, match=r"time budget exceeded: RRTConnect found no path in 0.3 s"):
+        p3.plan(np.zeros(3), JointGoal([0.0, 0.0, 5.0]), planner="RRTConnect", time_budget=0.3)
+
+
+def test_planner_names(p3):
+    with pytest.raises(PlanningError, match="unknown planner 'RRTfoo'; known planners: RRTstar, "):
+        p3.plan(np.zeros(3), JointGoal(LEFT), planner="RRTfoo")
+    with pytest.raises(PlanningError, match="planner 'PRM' is not available"):
+        p3.plan(np.zeros(3), JointGoal(LEFT), planner="PRM")
+    with pytest.raises(PlanningError, match="no named point 'home'"):
+        p3.plan(np.zeros(3), "home")
+
+
+def test_lin_stops_at_a_collision(p3):
+    q0 = np.array([0.0, -0.8, 1.2])
+    p0 = p3.model.fk(q0)[:3, 3]
+    p3.scene.add_box("post", (0.04, 0.04, 0.04), p0 + [0.0, 0.1, 0.0])
+    with pytest.raises(PlanningError, match=r"LIN stopped at fraction 0\.\d+ because of a collision "
+                                            r"[\w_]+ – post.* at tool0 at \(") as e:
+        p3.lin(q0, p0 + [0.0, 0.2, 0.0])
+    partial = e.value.plan
+    assert partial.stop == "collision" and 0 < partial.fraction < 0.5
+    assert p3.checker.is_valid(partial.trajectory.points[-1].positions)
+    again = p3.lin(q0, p0 + [0.0, 0.2, 0.0], allow_partial=True)
+    assert again.fraction == partial.fraction
+
+
+def test_lin_stops_at_a_singularity(p3):
+    q0 = np.array([0.0, -0.68167, 1.97276])                  # tool0 at (0.1, 0, 0.55)
+    with pytest.raises(PlanningError, match=r"LIN stopped at fraction 0\.4\d+ because of a singularity .* "
+                                            r"at tool0 at \(-?0\.00\d, -?0\.000, 0\.550\) m"):
+        p3.lin(q0, (-0.1, 0.0, 0.55))                        # across joint 1's axis
+
+
+def test_lin_stops_at_a_joint_jump():
+    urdf = build_urdf(load_config("thesis_3dof"))
+    i = urdf.index('<joint name="joint3"')
+    urdf = urdf[:i] + urdf[i:].replace('lower="-6.283185307179586"', 'lower="0.9"', 1)   # elbow stops at 0.9 rad
+    planner = Planner(urdf, acm_samples=300)
+    try:
+        q0 = np.array([0.0, -0.8, 1.6])
+        goal = planner.model.fk([0.0, -0.5, 0.5])[:3, 3]     # stretching: the elbow would pass 0.9 rad
+        with pytest.raises(PlanningError, match=r"LIN stopped at fraction 0\.8\d+ because of a joint jump "
+                                                r"\(\d\.\d\d rad to the next solution, .*\) at tool0 at \("):
+            planner.lin(q0, goal)
+    finally:
+        planner.close()
+
+
+def test_lin_stops_where_the_line_leaves_the_workspace(p3):
+    with pytest.raises(PlanningError, match=r"because of a singularity .* at tool0 at \(0\.3\d\d, "):
+        p3.lin(np.array([0.0, -0.3, 0.6]), (0.6, 0.0, 0.45))        # the stretched arm is singular
+    q0 = np.zeros(3)
+    with pytest.raises(PlanningError, match=r"LIN speed must be in \(0, 0.25\] m/s"):
+        p3.lin(q0, (0.3, 0.0, 0.4), speed=0.5)
+    with pytest.raises(PlanningError, match="LIN goal equals the start pose"):
+        p3.lin(q0, p3.model.fk(q0)[:3, 3])
+
+
+def test_lin_stops_at_a_joint_limit():
+    urdf = build_urdf(load_config("thesis_3dof"))
+    i = urdf.index('<joint name="joint1"')
+    urdf = urdf[:i] + urdf[i:].replace('lower="-6.283185307179586" upper="6.283185307179586"',
+                                       'lower="-3.5" upper="0.5"', 1)
+    planner = Planner(urdf, acm_samples=300)
+    try:
+        q0 = np.array([0.2, -0.8, 1.2])
+        p = planner.model.fk(q0)[:3, 3]
+        goal = (math.cos(1.0) * p[0] - math.sin(1.0) * p[1], math.sin(1.0) * p[0] + math.cos(1.0) * p[1], p[2])
+        with pytest.raises(PlanningError, match=r"LIN stopped at fraction 0\.\d+ because of no IK solution next "
+                                                r"to the previous step \(out of reach, or a joint limit\)"):
+            planner.lin(q0, goal)                                      # joint 1 stops at 0.5 rad
+    finally:
+        planner.close()
+
+
+def test_planning_with_an_attached_object(p3):
+    q_grasp = np.array([0.9, -0.5, 0.9])
+    blocked(p3)
+    p3.attach("bar", q_grasp, link="tcp", shape=Box((0.02, 0.02, 0.12)), pose=(0.0, 0.0, 0.03))
+    plan = p3.plan(q_grasp, JointGoal(RIGHT), planner="RRTConnect", time_budget=BUDGET)
+    assert all(p3.checker.is_valid(q) for q in executed_states(plan.trajectory, 0.01))
+    p3.detach("bar", plan.trajectory.points[-1].positions)
+    assert "bar" in p3.scene.names()
