@@ -187,3 +187,32 @@ def test_third_party_controller_by_module_path():
     with pytest.raises(ControlError, match="unknown controller type 'nope/Nope'"):
         PARAMS["bad"] = {"type": "nope/Nope", "joints": ["joint1"]}
         r.cm.load("bad")
+
+
+class FaultyPlant(Plant):
+    """The plant with the fault reporting of the servo bus (DynamixelHW.pop_faults)."""
+
+    def __init__(self):
+        super().__init__()
+        self.pending_faults = []
+
+    def pop_faults(self):
+        faults, self.pending_faults = self.pending_faults, []
+        return faults
+
+
+def test_a_hardware_fault_stops_the_controllers_and_every_joint_holds():
+    plant = FaultyPlant()
+    r = Run(plant=plant)
+    logged = []
+    r.cm.log = logged.append
+    g = r.jtc.submit(goal((2.0, [1.0, -1.0])), r.t)
+    r.step(0.5)
+    plant.pending_faults.append(ControlError("servo ID 2 (joint2): overload error"))
+    r.step(DT)
+    held = r.q().copy()
+    r.step(0.5)
+    assert r.cm.controllers["jtc"].state == "stopped" and g.status == "aborted"
+    assert r.q() == pytest.approx(held, abs=1e-9)                       # nothing moves after the fault
+    assert all(j.active == "position" for j in plant.joints.values())
+    assert any("overload" in line for line in logged) and any("hold" in line for line in logged)

@@ -73,21 +73,39 @@ class ControllerManager:
         self._pending: Optional[_Switch] = None
         self._started = False
         self.stats = LoopStats(period)
+        self._last_time = 0.0
         self.log: Callable[[str], None] = lambda message: None
 
     # the real-time loop
     def cycle(self, time, period):
         t0 = _time.perf_counter()
+        self._last_time = time
         self.hw.read(time, period)
         if not self._started:
             self._hold(self.hw.joint_names)
             self._started = True
         self._do_pending_switch(time)
+        self._check_faults()
         for loaded in list(self.controllers.values()):
             if loaded.state == "running":
                 loaded.controller.update(time, period)
         self.hw.write(time, period)
         self.stats.record(t0, _time.perf_counter())
+
+    def _check_faults(self):
+        """Hardware that reports faults (``pop_faults``, the servo bus): log each, and stop every
+        controller that commands joints, so that all joints hold (the faulty one is disabled by the
+        hardware); they start again only when asked, after ``hw.enable()``."""
+        faults = self.hw.pop_faults() if hasattr(self.hw, "pop_faults") else ()
+        if not faults:
+            return
+        for fault in faults:
+            self.log(f"hardware fault: {fault}")
+        commanding = [n for n, c in self.controllers.items() if c.state == "running" and c.controller.claims]
+        if commanding and self._pending is None:
+            self.switch([], commanding, strictness=BEST_EFFORT)
+            self._do_pending_switch(self._last_time)
+            self.log(f"stopped {', '.join(commanding)} after the fault: the joints hold until re-enabled")
 
     def _hold(self, joints):
         """Hold joints at their measured position (the safest command the hardware offers)."""

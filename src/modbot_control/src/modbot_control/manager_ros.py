@@ -40,7 +40,7 @@ class ControllerManagerRos:
         self.real_time_factor = real_time_factor
         self.simulated = hasattr(manager.hw, "advance") and hasattr(manager.hw, "sim_time")
         self.adapters = {}
-        manager.log = rospy.logwarn
+        manager.log = rospy.logerr
         self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=1) if self.simulated else None
         self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
         self.faulty = hasattr(manager.hw, "pop_faults")       # hardware that reports faults (the servo bus)
@@ -126,8 +126,6 @@ class ControllerManagerRos:
                                             f"{period * 1e3:.2f} ms period (see {self.ns}/statistics)")
             ticks += 1
             now = _time.monotonic()
-            if self.faulty:
-                self._handle_faults()
             if now >= next_stats:
                 self._publish_stats()
                 if self.faulty:
@@ -141,22 +139,6 @@ class ControllerManagerRos:
                 _time.sleep(delay)
             elif delay < -0.5:                  # far behind (e.g. a stall): do not try to catch up
                 wall_start, ticks = _time.monotonic(), 0
-
-    def _handle_faults(self):
-        """A faulty servo: log what and where, stop the trajectory controllers (their joints hold)."""
-        faults = self.m.hw.pop_faults()
-        if not faults:
-            return
-        for fault in faults:
-            rospy.logerr(f"hardware fault: {fault}")
-        running = [n for n, c in self.m.controllers.items()
-                   if c.state == "running" and getattr(c.controller, "claims", None)]
-        if running:
-            try:
-                self.m.switch([], running, strictness=1)
-                rospy.logerr(f"stopped {', '.join(running)}: the joints hold; call {self.ns}/enable once fixed")
-            except ControlError as e:
-                rospy.logerr(f"could not stop the controllers after a fault: {e}")
 
     def _enable(self, _):
         try:
