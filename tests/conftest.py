@@ -1,4 +1,4 @@
-"""Shared test fixtures: a private rosmaster for integration tests, the repository paths."""
+"""Shared test fixtures: a private rosmaster for integration tests."""
 import os
 import socket
 import subprocess
@@ -6,24 +6,7 @@ import time
 
 import pytest
 
-REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), ".."))
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def stop(proc, timeout=5.0):
-    """Stop a process we started, by its PID (SIGINT, then SIGKILL)."""
-    if proc.poll() is None:
-        proc.send_signal(2)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+from graph_tools import free_port, stop
 
 
 @pytest.fixture

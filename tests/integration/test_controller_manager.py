@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from conftest import REPO, stop
+from graph_tools import REPO, stop
 
 CONTROLLERS = os.path.join(REPO, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
 CLIENT = os.path.join(os.path.dirname(__file__), "jtc_client.py")

@@ -11,7 +11,7 @@ import time
 import pytest
 import yaml
 
-from conftest import REPO, stop
+from graph_tools import REPO, stop
 
 CONTROLLERS = os.path.join(REPO, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
 CLIENT = os.path.join(os.path.dirname(__file__), "jtc_client.py")

@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from conftest import stop
+from graph_tools import stop
 from modbot_gripper.emulator import Emulator, gripper_kinematics
 
 CLIENT = os.path.join(os.path.dirname(__file__), "gripper_client.py")

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from conftest import REPO, stop
+from graph_tools import REPO, stop
 from modbot_gripper import sim_driver_ros
 from modbot_gripper.sim_driver_ros import SimServo
 

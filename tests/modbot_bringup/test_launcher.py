@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from conftest import free_port
+from graph_tools import free_port
 from modbot_bringup.launcher import LaunchError, Launcher, Master, Node, check_loopback
 
 

@@ -6,7 +6,7 @@ import time
 
 import dynamixel_sdk as sdk
 
-from conftest import free_port, stop
+from graph_tools import free_port, stop
 
 
 def start_node(env, *args):

@@ -12,7 +12,7 @@ import pybullet
 import pytest
 from urdf_parser_py.urdf import URDF
 
-from conftest import stop
+from graph_tools import stop
 from modbot_control.errors import ControlError
 from modbot_control.servo_model import MX64Params
 from modbot_control.sim_hw import GRIPPER_JOINT, SimHW

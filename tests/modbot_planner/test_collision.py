@@ -136,3 +136,21 @@ def test_scene_errors_say_what_is_wrong(p3):
     with pytest.raises(PlanningError, match="attached to tool0: detach it first"):
         p3.scene.remove("ball")
 
+
+
+def test_held_fingers_follow_the_gripper_servo(p3):
+    q = np.array([0.3, -0.6, 1.1])
+    p3.scene.add_sphere("bead", 0.005, p3.checker.link_pose(q, "tcp"))      # between the fingertips
+    assert p3.checker.is_valid(q)                                          # open: the fingers are clear
+    try:
+        p3.hold_gripper(p3.gripper.servo_closed)
+        touching = {tuple(sorted((c.a, c.b))) for c in p3.contacts(q)}
+        fingers = {f"{side}_l{k}" for side in ("left", "right") for k in (2, 3, 4)}
+        assert touching and all("bead" in pair for pair in touching)
+        assert {link for pair in touching for link in pair} - {"bead"} <= fingers
+        p3.scene.remove("bead")
+        assert p3.checker.is_valid(q), "the closed fingers' own links never count: they move as one body"
+    finally:
+        p3.hold_gripper(p3.gripper.servo_open)
+    with pytest.raises(PlanningError, match="servo angle 200 deg outside the gripper's range"):
+        p3.hold_gripper(200)

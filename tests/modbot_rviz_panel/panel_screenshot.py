@@ -20,7 +20,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.abspath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(REPO, "tests"))
-from conftest import free_port, stop  # noqa: E402
+from graph_tools import free_port, stop  # noqa: E402
 
 PROGRAM = """# pick and place (docs/program_language.md)
 PTP Home VEL 60;

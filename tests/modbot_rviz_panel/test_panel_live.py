@@ -16,7 +16,7 @@ import time
 import pytest
 import rosgraph
 
-from conftest import REPO, free_port, stop
+from graph_tools import REPO, free_port, stop
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CLIENT = os.path.join(HERE, "panel_live_client.py")

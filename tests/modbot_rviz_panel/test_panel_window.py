@@ -11,7 +11,7 @@ import time
 import pytest
 import rosgraph
 
-from conftest import stop
+from graph_tools import stop
 from modbot_description import build_urdf, load_config
 
 

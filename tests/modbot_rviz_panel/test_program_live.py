@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from conftest import stop
+from graph_tools import stop
 from modbot_gripper.emulator import Emulator, gripper_kinematics
 from modbot_rviz_panel import PointStore, Pose
 

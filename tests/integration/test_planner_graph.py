@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from conftest import REPO, stop
+from graph_tools import REPO, stop
 
 CONTROLLERS = os.path.join(REPO, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
 CLIENT = os.path.join(os.path.dirname(__file__), "planner_client.py")
