@@ -7,7 +7,9 @@ static body per world object. What counts as a collision:
   matrix (``modbot_description.acm``, MoveIt's Setup Assistant rules) leaves enabled, penetrating
   deeper than ``tolerance`` (2 mm: Bullet reports about −1 mm for shapes that only touch, the
   ACM's own criterion). Disabled pairs are switched off inside Bullet
-  (``setCollisionFilterPair``), so they cost nothing and can never report;
+  (``setCollisionFilterPair``), so they cost nothing and can never report. So are pairs that
+  move as one body while the fingers are held (the gripper's links: the ACM samples the servo,
+  and a closed four-bar's l3 and l4 overlap near their shared pivot), since no q can change them;
 * **world**: a robot link closer than ``padding`` (default 1 cm) to a world object, except the
   object's ``touch_links``; an attached object may touch the world (a part lying on the table when
   it is grasped) but not penetrate it deeper than ``tolerance``.
@@ -20,8 +22,9 @@ for the gripper its body and fingers) are allowed to touch it. Joints outside th
 A validity check is: set the joints, ``performCollisionDetection`` + ``getContactPoints`` for the
 self pairs, then for each world object whose box (grown by the padding) the robot's broadphase
 boxes overlap (``getOverlappingObjects``, ~1 µs) one ``getClosestPoints`` (~10 µs); world bodies
-are masked out of the broadphase pairs. Measured on this machine: about 15,000 checks/s for thesis_3dof, 7,000 for arm_6dof
-(``bench/planning_bench.py`` prints it).
+are masked out of the broadphase pairs, and the contact breaking threshold is 1 mm. Measured
+(``bench/planning_bench.py``, CPU time, uniformly random states): about 20,000 checks/s for
+thesis_3dof and 13,000 for arm_6dof, in any of the benchmark's scenes.
 
 Motion checks bound how far any point of the robot can move: a joint step Δq moves no point more
 than Σ rᵢ|Δqᵢ|, rᵢ the largest distance from joint i's origin to geometry beyond it (``radii``,
@@ -270,11 +273,17 @@ class CollisionChecker:
         self._attached_links = {i for i, name in self._index_link.items() if name.startswith(ATTACHED_PREFIX)}
         self._arm = [self._joint_index[j] for j in self.joint_names]
         # the allowed collision matrix, and the attached objects' touch links, inside Bullet
-        for a, b in self.acm.disabled:
+        group = {}                    # link -> its rigid group (fixed and held joints), e.g. the gripper
+        for link in self.link_names:
+            group.setdefault(link, frozenset(rigid_group(self.urdf, link, set(self.joint_names))))
+            for other in group[link]:
+                group[other] = group[link]
+        rigid = {(a, b) for a, b in self.acm.enabled if group.get(a) is not None and b in group[a]}
+        for a, b in list(self.acm.disabled) + sorted(rigid):
             if a in self._link_index and b in self._link_index:
                 pybullet.setCollisionFilterPair(body, body, self._link_index[a], self._link_index[b], 0, physicsClientId=c)
         self._self_pairs = [(self._link_index[a], self._link_index[b]) for a, b in self.acm.enabled
-                            if a in self._link_index and b in self._link_index]
+                            if a in self._link_index and b in self._link_index and (a, b) not in rigid]
         geometric = [i for i in self._index_link if i not in self._attached_links
                      and pybullet.getCollisionShapeData(body, i, physicsClientId=c)]
         self._touch = {}             # pybullet link index of an attached object -> allowed link indices
