@@ -68,10 +68,12 @@ def matrix_pose(T):
 
 
 def trajectory_msg(traj):
+    """Positions, velocities and times only: the controller then interpolates the same cubics the
+    time parameterization checked against the limits (with accelerations it would use quintics,
+    which can overshoot the acceleration limit between the points)."""
     msg = JointTrajectoryMsg(joint_names=list(traj.joint_names))
     for p in traj.points:
         msg.points.append(JointTrajectoryPoint(positions=list(p.positions), velocities=list(p.velocities),
-                                               accelerations=list(p.accelerations),
                                                time_from_start=rospy.Duration.from_sec(p.time_from_start)))
     return msg
 
