@@ -51,10 +51,23 @@ def make_goal(points, joints=JOINTS, **tolerances):
     return g
 
 
+def running(name, timeout=30.0):
+    """Wait until the controller manager reports the controller running (a loaded but stopped
+    controller rejects goals, as ros_controllers' does)."""
+    rospy.wait_for_service("/controller_manager/list_controllers", timeout=timeout)
+    listing = rospy.ServiceProxy("/controller_manager/list_controllers", ListControllers)
+    deadline = rospy.get_time() + timeout
+    while not any(c.name == name and c.state == "running" for c in listing().controller):
+        if rospy.get_time() > deadline:
+            raise SystemExit(f"controller {name} is not running after {timeout:g} s")
+        rospy.sleep(0.05)
+
+
 def client(name="arm_controller"):
     c = actionlib.SimpleActionClient(f"/{name}/follow_joint_trajectory", FollowJointTrajectoryAction)
     if not c.wait_for_server(rospy.Duration(30)):
         raise SystemExit(f"no action server /{name}/follow_joint_trajectory")
+    running(name)
     return c
 
 
@@ -75,7 +88,8 @@ def main(scenario):
         rospy.sleep(0.3)
         out = dict(result(c), final=joints.now(), target=target)
     elif scenario == "preempt":
-        c1, c2 = client(), actionlib.SimpleActionClient("/arm_controller/follow_joint_trajectory", FollowJointTrajectoryAction)
+        c1, c2 = client(), actionlib.SimpleActionClient("/arm_controller/follow_joint_trajectory",
+                                                        FollowJointTrajectoryAction)
         c2.wait_for_server(rospy.Duration(30))
         c1.send_goal(make_goal([(4.0, [1.0, 0.5, 0.5])]))
         rospy.sleep(1.0)
