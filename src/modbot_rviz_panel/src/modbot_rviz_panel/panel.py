@@ -30,6 +30,7 @@ is the ROS one; a test may pass a fake) and keeps its points in a `PointStore`.
 Blocking robot calls run in a worker thread; results come back through Qt signals, so every
 widget is touched on the GUI thread only. Only one motion runs at a time.
 """
+import abc
 import math
 import threading
 import time
@@ -60,7 +61,7 @@ class Refused(BackendError):
     """The target was refused before anything moved (outside the limits, in collision, no IK)."""
 
 
-class RobotInterface:
+class RobotInterface(abc.ABC):
     """What the panel needs from the robot. Motion calls block; errors are `BackendError` s.
 
     Attributes: ``joint_names``, ``lower``/``upper`` (rad), ``velocity_limits`` (rad/s),
@@ -74,9 +75,9 @@ class RobotInterface:
     cartesian_rotation = False
     marker_available = False
 
+    @abc.abstractmethod
     def positions(self):
         """The latest measured joint values (rad, in ``joint_names`` order), or None."""
-        raise NotImplementedError
 
     def jog_reference(self):
         """Where a jog step starts from (rad): by default the measured values."""
@@ -86,10 +87,11 @@ class RobotInterface:
         """Where the joints a joint jog does not move are told to stay (rad): by default the measured values."""
         return self.positions()
 
+    @abc.abstractmethod
     def tip_pose(self, positions):
         """The tip `Pose` (``tip_link`` in the base frame) at ``positions``."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def move_joints(self, positions, speed, cancel):
         """PTP to joint values at ``speed`` % and wait for the end of the motion.
 
@@ -97,23 +99,22 @@ class RobotInterface:
         raises `Refused` with the planner's reason when it refused the target before anything
         moved, `BackendError` for any other failure (the controller's, a missing planner).
         """
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def move_pose(self, pose, speed, cancel):
         """PTP to a tip `Pose` (the planner's IK); like `move_joints`."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def solve_ik(self, pose):
         """Collision-free joint values (rad) that put the tip at ``pose``; moves nothing."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def halt(self):
         """Stop the arm now; the controller holds its position. Any thread."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def motion_backend(self):
         """The runner's `MotionBackend` for programs."""
-        raise NotImplementedError
 
     def set_marker_pose(self, pose):
         """Move the teaching marker (no-op without one)."""

@@ -30,6 +30,7 @@ ignored): ``on_line(line, column)`` when an action starts (to highlight it), ``o
 total)`` after each action, ``on_log(text)`` for each log entry, ``on_state(state)`` when the
 state changes. ``log`` keeps every entry as (Unix time, text).
 """
+import abc
 import logging
 import threading
 import time
@@ -51,7 +52,7 @@ class NothingGripped(BackendError):
     """GRIP CLOSE closed fully without meeting an object."""
 
 
-class MotionBackend:
+class MotionBackend(abc.ABC):
     """What the runner drives. Every call blocks until it is over, and raises `BackendError`.
 
     ``cancel`` is a `threading.Event` that the runner sets (before it calls `stop`) to interrupt
@@ -62,17 +63,17 @@ class MotionBackend:
     def prepare(self, program):
         """Called once before the first action: connect what the program needs, or raise."""
 
+    @abc.abstractmethod
     def ptp(self, point, velocity, cancel):
         """Joint-space motion to ``point`` at ``velocity`` % of the joint velocity limits."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def lin(self, point, velocity, cancel):
         """Straight line of the tip to ``point.pose`` at ``velocity`` % of the maximum Cartesian speed."""
-        raise NotImplementedError
 
+    @abc.abstractmethod
     def grip(self, command, cancel):
         """``"OPEN"`` or ``"CLOSE"``; `NothingGripped` when a close met nothing."""
-        raise NotImplementedError
 
     def wait(self, seconds, cancel):
         """Wait ``seconds`` (the backend's clock) unless cancelled; returns the time waited."""
@@ -80,9 +81,9 @@ class MotionBackend:
         cancel.wait(seconds)
         return min(time.monotonic() - start, seconds)
 
+    @abc.abstractmethod
     def stop(self):
         """Halt the arm (and the gripper) now; the controller holds the position. Any thread."""
-        raise NotImplementedError
 
     def close(self):
         """Release connections."""
