@@ -20,7 +20,7 @@ CLIENT = os.path.join(os.path.dirname(__file__), "jtc_client.py")
 def test_trajectory_on_the_emulated_servo_bus(ros_master, tmp_path):
     env = ros_master
     link = str(tmp_path / "ttyDXL")
-    bus = {"port": link, "baud": 1000000, "protocol": 2.0, "return_delay_time": 0.0, "latency_timer": 0.001,
+    bus = {"port": link, "baud": 1000000, "protocol": 2.0, "return_delay_time": 0.0,   # SDK timeouts: 16 ms latency
            "joints": [{"name": f"joint{k}", "id": k, "mode": "position", "modes": ["position", "velocity", "current"]}
                       for k in (1, 2, 3)]}
     config = tmp_path / "bus.yaml"
