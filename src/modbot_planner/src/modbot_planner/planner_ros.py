@@ -320,7 +320,6 @@ class PlannerRos:
                 m.scale.y = m.scale.x
             else:
                 m.type, (m.scale.x, m.scale.y, m.scale.z) = Marker.CUBE, (2.0, 2.0, 0.001)
-            m.text = name
             markers.markers.append(m)
         self.scene_pub.publish(markers)
 
