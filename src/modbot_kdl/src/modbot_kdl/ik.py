@@ -79,7 +79,10 @@ LMA_MAX_CHUNKS = 12       # runs continued from the same start while they make p
 LMA_NEAR = 0.05           #   the first run must end this close (weighted error) ...
 LMA_PROGRESS = 0.85       #   ... and every further run cut the error by this factor at least
 LMA_ROTATION_WEIGHT = 0.1  # LMA's internal weighting of rotation vs position in pose mode
+LMA_SCALE = 16.0          # L's scale: KDL's LMA starts at damping 10 relative to (L·J)ᵀ(L·J), i.e. 10/scale²
 LMA_EPS = 1e-11           # LMA's own stop (‖L·Δx‖), far below tol: the check is ours
+LMA_EPS_JOINTS = 1e-8     # LMA's stop at a stationary point (gradient or step below this) ...
+LMA_STATIONARY = (-100, -101)  # ... its codes E_GRADIENT_JOINTS_TOO_SMALL, E_INCREMENT_JOINTS_TOO_SMALL
 NR_POLISH_BELOW = 0.01    # pose mode: a run ending this close is finished by KDL NR (quadratic) ...
 NR_POLISH_ITER = 10       # ... of at most this many iterations
 POSITION_POLISH_BELOW = 0.0  # position / isotropic weighted modes: LMA alone (no polish)
@@ -243,10 +246,11 @@ class _Kdl:
         self._nr = {}
 
     def lma(self, L):
-        key = tuple(float(x) for x in L)
+        key = (tuple(float(x) for x in L), LMA_SCALE, LMA_CHUNK)
         s = self._lma.get(key)
         if s is None:
-            s = self._lma[key] = PyKDL.ChainIkSolverPos_LMA(self.chain, np.array(key), LMA_EPS, LMA_CHUNK, 1e-15)
+            s = self._lma[key] = PyKDL.ChainIkSolverPos_LMA(self.chain, LMA_SCALE * np.array(key[0]),
+                                                            LMA_SCALE * LMA_EPS, LMA_CHUNK, LMA_EPS_JOINTS)
         return s
 
     def nr(self, maxiter, eps):
@@ -290,8 +294,12 @@ def _werr(f, target, Rt_inv, w):
 
 def _finish(model, q, T_target, has_orientation, w, tol, mode, solver, t0, iterations, restarts, message,
             clock=time.perf_counter):
-    """The verified result of q: errors measured with model.fk, success by the 6-D criterion."""
-    e = pose_error(model.fk(q), T_target)
+    """The verified result of q: errors measured with model.fk, success by the 6-D criterion
+    (in position mode the position error is along base_link's axes, as the solver minimised it)."""
+    T = model.fk(q)
+    e = pose_error(T, T_target)
+    if mode == "position":
+        e[:3] = T[:3, 3] - T_target[:3, 3]
     el = e.tolist()
     werr = float(max(wi * abs(x) for wi, x in zip(w, el)))
     ok = bool(werr <= tol)
@@ -363,12 +371,13 @@ def solve(model, target_pose, seed=None, timeout=0.005, tol=1e-5, mode=None, wei
     wrapped_out = 0
     seeds: List[List[float]] = []
     while True:
-        lma.CartToJnt(start, target, out)
+        rc = lma.CartToJnt(start, target, out)
         calls += 1
         chunks += 1
         kdl.fk.JntToCart(out, f)
         err = _werr(f, target, Rt_inv, wl)
-        if tol * 1e-3 < err < polish_below:       # finish by Newton (quadratic; LMA creeps here)
+        stalled = rc in LMA_STATIONARY and not anisotropic   # a local minimum of LMA's error
+        if tol * 1e-3 < err < polish_below and not stalled:   # finish by Newton (LMA creeps here)
             if nr is not None:
                 nr.CartToJnt(out, target, polished)
                 kdl.fk.JntToCart(polished, f)
@@ -392,7 +401,7 @@ def solve(model, target_pose, seed=None, timeout=0.005, tol=1e-5, mode=None, wei
             best_raw, best_err = kdl.array(out), err
         if clock() >= deadline:
             break
-        if err > tol and chunks < LMA_MAX_CHUNKS and (err < LMA_NEAR if chunks == 1 else err < LMA_PROGRESS * prev):
+        if err > tol and not stalled and chunks < LMA_MAX_CHUNKS and (err < LMA_NEAR if chunks == 1 else err < LMA_PROGRESS * prev):
             prev = err                            # still converging: continue from where it got
             start, out = out, start
             continue
