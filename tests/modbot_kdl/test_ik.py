@@ -1,5 +1,6 @@
 """Numeric IK: the thesis' KDL NR baseline and the default solver; the UR5 model; the CLI."""
 import argparse
+import itertools
 import json
 import math
 import os
@@ -106,6 +107,44 @@ def test_full_poses_of_4_and_5_dof_arms(models, name):
         r = ik.solve(model, T, mode="pose", rng=rng, timeout=BUDGET)
         assert r.success, r.message
         assert_honest(model, r, T)
+
+
+def counting_clock():
+    """A clock that advances by 1 per reading: the solver reads it once per run, so a timeout of N
+    is a budget of about N solver runs, the same on any machine and at any load."""
+    ticks = itertools.count()
+    return lambda: float(next(ticks))
+
+
+@pytest.mark.parametrize("seed, index", [(0, 787), (777, 299), (777, 776)])
+def test_targets_the_5_ms_budget_missed_are_solved_with_one_run_per_start(models, seed, index):
+    """arm_5dof targets that `bench/ik_bench.py --seed 0` / `--seed 777` missed within 5 ms (issue 18):
+    most random starts end in a local minimum about 1e-3 from the pose. A start that stalls there is
+    abandoned after its one LMA run (KDL's stationary-point stop) rather than after an NR polish and
+    a second run, so 30 runs (fewer than 5 ms allow) solve each of them for every rng seed."""
+    m = models["arm_5dof"]
+    rng = np.random.default_rng(seed)                  # the bench's targets: FK of q uniform in the limits
+    T = m.fk([ik.random_joints(m, rng) for _ in range(index + 1)][-1])
+    runs = starts = 0
+    for k in range(10):
+        r = ik.solve(m, T, rng=k, timeout=30, clock=counting_clock())
+        assert r.success, r.message
+        assert_honest(m, r, T)
+        runs, starts = runs + r.iterations, starts + r.restarts + 1
+    assert runs / starts < 1.5                         # it was 2.5 to 3.3 runs per start
+
+
+def test_position_mode_errors_are_along_base_link_axes(models):
+    """Position mode ignores the target's orientation: its error is p − p_t in base_link's axes
+    (what the solver minimises and the success criterion judges), also for the best try of a miss."""
+    m = models["arm_6dof"]
+    T = m.fk([0.3, -0.4, 0.9, 0.2, 0.7, -0.5])
+    T[:3, 3] += (5.0, -3.0, 2.0)                        # out of reach
+    T[:3, :3] = T[:3, :3] @ ik.rpy_matrix([0.4, 1.1, -0.7])
+    r = ik.solve(m, T, mode="position", rng=0, timeout=BUDGET)
+    assert not r.success
+    assert r.error[:3] == pytest.approx(m.fk(r.q)[:3, 3] - T[:3, 3], abs=1e-12)
+    assert r.position_error == pytest.approx(np.linalg.norm(r.error[:3]), abs=1e-12)
 
 
 def test_ur5(ur5):
