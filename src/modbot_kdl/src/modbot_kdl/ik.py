@@ -246,10 +246,10 @@ class _Kdl:
         self._nr = {}
 
     def lma(self, L):
-        key = (tuple(float(x) for x in L), LMA_SCALE, LMA_CHUNK)
+        key = tuple(float(x) for x in L)
         s = self._lma.get(key)
         if s is None:
-            s = self._lma[key] = PyKDL.ChainIkSolverPos_LMA(self.chain, LMA_SCALE * np.array(key[0]),
+            s = self._lma[key] = PyKDL.ChainIkSolverPos_LMA(self.chain, LMA_SCALE * np.array(key),
                                                             LMA_SCALE * LMA_EPS, LMA_CHUNK, LMA_EPS_JOINTS)
         return s
 
