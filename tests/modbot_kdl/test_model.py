@@ -76,9 +76,8 @@ def test_bad_joint_vectors_are_refused_by_name():
 
 
 def test_reused_kdl_arrays_give_the_numbers_of_a_fresh_model():
-    """The fast path writes a JntArray only when its values change: any order of calls, repeated
-    or new states, lists, ints, float32 and strided arrays give exactly a fresh model's numbers."""
-    import PyKDL
+    """The compiled model reuses its JntArrays and solvers: any order of calls, repeated or new
+    states, lists, ints, float32 and strided arrays give exactly a fresh model's numbers."""
     m = RobotModel.from_config("arm_6dof")
     rng = np.random.default_rng(7)
     states = rng.uniform(-2, 2, (4, 3, m.n))
@@ -90,10 +89,79 @@ def test_reused_kdl_arrays_give_the_numbers_of_a_fresh_model():
                 fresh = getattr(RobotModel(m._kdl), name)(*values)      # new KDL arrays and solvers
                 assert np.array_equal(getattr(m, name)(*values), fresh), (name, k)
     assert np.array_equal(m.gravity([0] * m.n), RobotModel(m._kdl).gravity(np.zeros(m.n)))
-    f = PyKDL.Frame()
-    m._fk.JntToCart(m._load(states[1][0], m._q), f)
-    assert m.fk(states[1][0]) == pytest.approx(
-        np.array([[f.M[i, j] for j in range(3)] + [f.p[i]] for i in range(3)] + [[0, 0, 0, 1]]), abs=1e-15)
+
+
+def _pykdl(values):
+    import PyKDL
+    a = PyKDL.JntArray(len(values))
+    for i, x in enumerate(values):
+        a[i] = x
+    return a
+
+
+@pytest.mark.parametrize("robot", ["arm_6dof", "thesis_3dof", "ur5"])
+def test_compiled_solvers_give_exactly_pykdls_numbers(robot):
+    """rnea (with and without a tip wrench), gravity, fk, jacobian, mass_matrix and coriolis of
+    modbot_kdl._kdl equal PyKDL's solvers on the model's PyKDL chain bit for bit, with a payload too."""
+    import PyKDL
+    from pathlib import Path
+    if robot == "ur5":
+        base = RobotModel.from_urdf((Path(__file__).parents[2] / "bench" / "robots" / "ur5.urdf").read_text())
+    else:
+        base = RobotModel.from_config(robot)
+    rng = np.random.default_rng(11)
+    for m in (base, base.with_payload(0.7, com=(0.01, -0.02, 0.05))):
+        n, g = m.n, PyKDL.Vector(*m.gravity_vector)
+        fk, jac = PyKDL.ChainFkSolverPos_recursive(m.chain), PyKDL.ChainJntToJacSolver(m.chain)
+        rne, dyn = PyKDL.ChainIdSolver_RNE(m.chain, g), PyKDL.ChainDynParam(m.chain, g)
+        for _ in range(10):
+            q, qd, qdd = (rng.uniform(-3, 3, n) for _ in range(3))
+            f = rng.uniform(-5, 5, 6)
+            jq, jqd, jqdd, tau = _pykdl(q), _pykdl(qd), _pykdl(qdd), PyKDL.JntArray(n)
+            frame = PyKDL.Frame()
+            fk.JntToCart(jq, frame)
+            assert np.array_equal(m.fk(q), [[frame.M[i, j] for j in range(3)] + [frame.p[i]] for i in range(3)]
+                                  + [[0, 0, 0, 1]])
+            wrenches = [PyKDL.Wrench() for _ in range(m.chain.getNrOfSegments())]
+            rne.CartToJnt(jq, jqd, jqdd, wrenches, tau)
+            assert np.array_equal(m.rnea(q, qd, qdd), list(tau))
+            R = frame.M.Inverse()          # the tip wrench in the tip frame, as KDL's RNE takes it
+            wrenches[-1] = PyKDL.Wrench(R * PyKDL.Vector(*f[:3]), R * PyKDL.Vector(*f[3:]))
+            rne.CartToJnt(jq, jqd, jqdd, wrenches, tau)
+            assert np.array_equal(m.rnea(q, qd, qdd, f_ext=f), list(tau))
+            dyn.JntToGravity(jq, tau)
+            assert np.array_equal(m.gravity(q), list(tau))
+            dyn.JntToCoriolis(jq, jqd, tau)
+            assert np.array_equal(m.coriolis(q, qd), list(tau))
+            M, J = PyKDL.JntSpaceInertiaMatrix(n), PyKDL.Jacobian(n)
+            dyn.JntToMass(jq, M)
+            assert np.array_equal(m.mass_matrix(q), [[M[i, j] for j in range(n)] for i in range(n)])
+            jac.JntToJac(jq, J)
+            assert np.array_equal(m.jacobian(q), [[J[i, j] for j in range(n)] for i in range(6)])
+            poses = m.fk(q, all_links=True)
+            fk.JntToCart(jq, frame, n)
+            assert np.array_equal(poses[m._kdl.segments[n - 1].name][:3, 3], list(frame.p))
+
+
+@pytest.mark.parametrize("call", ["fk", "jacobian", "gravity", "mass_matrix", "coriolis", "rnea"])
+def test_bad_inputs_to_every_call_raise_model_error_naming_the_joint(call):
+    m = RobotModel.from_config("thesis_3dof")
+    arity = {"coriolis": 2, "rnea": 3}.get(call, 1)
+    good = [np.array([0.1, 0.2, 0.3])] * arity
+    what = ["q", "qd", "qdd"][arity - 1]
+    for bad, message in [(np.array([0.1, np.nan, 0.3]), rf"{what}\[1\] \(joint2\) is nan"),
+                         ([0.1, 0.2, -math.inf], rf"{what}\[2\] \(joint3\) is -inf"),
+                         (np.zeros(4), rf"{what} has 4 values; 3 needed for joint1, joint2, joint3"),
+                         ([0.0, 0.0], rf"{what} has 2 values; 3 needed for joint1, joint2, joint3"),
+                         (np.zeros((3, 3)), f"{what} must be a sequence of 3 numbers"),
+                         (["a", "b", "c"], f"{what} must be a sequence of 3 numbers"),
+                         ("abc", f"{what} must be a sequence of 3 numbers"),
+                         (None, f"{what} must be a sequence of 3 numbers")]:
+        with pytest.raises(ModelError, match=message):
+            getattr(m, call)(*good[:-1], bad)
+    with pytest.raises(ModelError, match="f_ext must be 6 finite numbers"):
+        m.rnea(*[good[0]] * 3, f_ext=[0, 0, np.nan, 0, 0, 0])
+    assert np.array_equal(getattr(m, call)(*[[str(x) for x in v] for v in good]), getattr(m, call)(*good))
 
 
 def test_rnea_equals_lagrange_euler(model):

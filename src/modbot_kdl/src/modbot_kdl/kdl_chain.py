@@ -6,9 +6,13 @@ to it (fixed joints folded in, side branches such as the gripper's fingers taken
 pose), each URDF inertia moved to the link frame (centre of mass and rotation, as kdl_parser). A
 last fixed segment leads to the tip link. ``link_offsets`` gives every chain link's pose in the
 frame of the segment it rides on (−1 = the base), so all link poses follow from the segments'.
+
+The chain is kept as ``SegmentSpec``s, the floats its KDL objects are made of, so that the PyKDL
+chain (``KdlChain.chain``) and the compiled one of ``modbot_kdl._kdl`` (``KdlChain.tables``) are
+built from the same numbers by the same library calls and compute bit-for-bit the same results.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Dict, List, Tuple
 
 import numpy as np
@@ -29,13 +33,53 @@ class JointInfo:
     effort: float
 
 
+@dataclass(frozen=True)
+class SegmentSpec:
+    """One KDL segment, named after its tip link: its joint (``kind`` a PyKDL.Joint type, RotAxis,
+    TransAxis or Fixed; origin and axis in the parent segment's tip frame, as KDL takes them), its
+    tip frame (4x4), and its inertia as the terms (mass, centre of mass (3), rotational inertia at
+    it: Ixx Iyy Izz Ixy Ixz Iyz) that KDL sums left to right."""
+    name: str
+    joint: str
+    kind: int
+    origin: Tuple[float, float, float]
+    axis: Tuple[float, float, float]
+    tip: np.ndarray
+    inertia: Tuple[Tuple[float, ...], ...] = ()
+
+    def kdl(self):
+        """The PyKDL.Segment."""
+        if self.kind == PyKDL.Joint.Fixed:
+            joint = PyKDL.Joint(self.joint, PyKDL.Joint.Fixed)
+        else:
+            joint = PyKDL.Joint(self.joint, PyKDL.Vector(*self.origin), PyKDL.Vector(*self.axis), self.kind)
+        inertia = PyKDL.RigidBodyInertia()
+        for m, cx, cy, cz, *I in self.inertia:
+            inertia = inertia + PyKDL.RigidBodyInertia(m, PyKDL.Vector(cx, cy, cz), PyKDL.RotationalInertia(*I))
+        return PyKDL.Segment(self.name, joint, to_frame(self.tip), inertia)
+
+
 @dataclass
 class KdlChain:
-    chain: PyKDL.Chain
+    segments: List[SegmentSpec]
     joints: List[JointInfo]
     link_offsets: Dict[str, Tuple[int, np.ndarray]]    # link -> (segment index or -1, 4x4 offset)
     base_link: str
     tip_link: str
+    chain: PyKDL.Chain = field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.chain = PyKDL.Chain()
+        for s in self.segments:
+            self.chain.addSegment(s.kdl())
+
+    def tables(self):
+        """(segments, inertia_terms): the float64 rows ``modbot_kdl._kdl.Model`` builds the chain
+        from, one per segment (kind, origin, axis, tip rotation row-major, tip position) and one
+        per inertia term (segment index, then the term)."""
+        rows = [(int(s.kind), *s.origin, *s.axis, *s.tip[:3, :3].flatten(), *s.tip[:3, 3]) for s in self.segments]
+        terms = [(k, *t) for k, s in enumerate(self.segments) for t in s.inertia]
+        return np.array(rows, dtype=float), np.array(terms, dtype=float).reshape(-1, 11)
 
 
 def origin_matrix(origin):
@@ -51,15 +95,15 @@ def to_frame(T):
 
 
 def _inertia(inertial, T_link_body):
-    """RigidBodyInertia of a URDF <inertial>, expressed in a frame where the body's link frame is T."""
+    """The inertia term (SegmentSpec.inertia) of a URDF <inertial>, expressed in a frame where the
+    body's link frame is T; None for a massless link."""
     if inertial is None or not inertial.mass:
-        return PyKDL.RigidBodyInertia()
+        return None
     T = T_link_body @ origin_matrix(inertial.origin)
     i = inertial.inertia
     I = np.array([[i.ixx, i.ixy, i.ixz], [i.ixy, i.iyy, i.iyz], [i.ixz, i.iyz, i.izz]])
     Ic = T[:3, :3] @ I @ T[:3, :3].T
-    return PyKDL.RigidBodyInertia(inertial.mass, PyKDL.Vector(*T[:3, 3].tolist()),
-                                  PyKDL.RotationalInertia(Ic[0, 0], Ic[1, 1], Ic[2, 2], Ic[0, 1], Ic[0, 2], Ic[1, 2]))
+    return tuple(float(x) for x in (inertial.mass, *T[:3, 3], *Ic[[0, 1, 2, 0, 0, 1], [0, 1, 2, 1, 2, 2]]))
 
 
 def default_tip(robot):
@@ -93,15 +137,17 @@ def build_chain(robot, base_link=None, tip_link=None):
         child_joints.setdefault(j.parent, []).append(j)
     on_path = {j.name for j in joints_on_path}
 
-    chain, infos, offsets = PyKDL.Chain(), [], {base_link: (-1, np.eye(4))}
+    segments, infos, offsets = [], [], {base_link: (-1, np.eye(4))}
     segment, T_seg = -1, np.eye(4)           # current segment, current link's pose in it
     pending = np.eye(4)                      # fixed transforms since the last segment's tip
     inertia_of = {}
 
     def fold(link_name, T_in_segment, seg):
-        """Add link_name and its off-path rigid subtree to segment seg's inertia."""
+        """Add link_name and its off-path rigid subtree to segment seg's inertia terms."""
         link = robot.link_map[link_name]
-        inertia_of[seg] = inertia_of.get(seg, PyKDL.RigidBodyInertia()) + _inertia(link.inertial, T_in_segment)
+        term = _inertia(link.inertial, T_in_segment)
+        if term is not None:
+            inertia_of.setdefault(seg, []).append(term)
         for j in child_joints.get(link_name, []):
             if j.name not in on_path:
                 fold(j.child, T_in_segment @ origin_matrix(j.origin), seg)
@@ -112,11 +158,10 @@ def build_chain(robot, base_link=None, tip_link=None):
             F = pending @ T_origin
             axis = np.array(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
             axis /= np.linalg.norm(axis)
-            a = PyKDL.Vector(*(F[:3, :3] @ axis).tolist())
             kind = PyKDL.Joint.TransAxis if j.type == "prismatic" else PyKDL.Joint.RotAxis
-            joint = PyKDL.Joint(j.name, PyKDL.Vector(*F[:3, 3].tolist()), a, kind)
+            segments.append(SegmentSpec(j.child, j.name, kind, tuple(F[:3, 3].tolist()),
+                                        tuple((F[:3, :3] @ axis).tolist()), F))
             segment += 1
-            chain.addSegment(PyKDL.Segment(j.child, joint, to_frame(F)))   # inertia set below
             limit = j.limit
             continuous = j.type == "continuous" or limit is None or limit.lower is None or limit.upper is None \
                 or limit.lower >= limit.upper
@@ -137,11 +182,7 @@ def build_chain(robot, base_link=None, tip_link=None):
         raise ModelError(f"URDF '{robot.name}': no actuated joint between '{base_link}' and '{tip_link}'")
     # Side branches hanging off the base carry no dynamics (the base is fixed); links beyond the tip
     # were folded into the last segment with their parents.
-    last = PyKDL.Chain()
-    for k in range(chain.getNrOfSegments()):
-        s = chain.getSegment(k)
-        last.addSegment(PyKDL.Segment(s.getName(), s.getJoint(), s.getFrameToTip(),
-                                      inertia_of.get(k, PyKDL.RigidBodyInertia())))
-    last.addSegment(PyKDL.Segment(tip_link + "_fixed", PyKDL.Joint(tip_link + "_fixed", PyKDL.Joint.Fixed),
-                                  to_frame(pending)))
-    return KdlChain(last, infos, offsets, base_link, tip_link)
+    segments = [replace(s, inertia=tuple(inertia_of.get(k, ()))) for k, s in enumerate(segments)]
+    fixed = tip_link + "_fixed"
+    segments.append(SegmentSpec(fixed, fixed, PyKDL.Joint.Fixed, (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), pending))
+    return KdlChain(segments, infos, offsets, base_link, tip_link)

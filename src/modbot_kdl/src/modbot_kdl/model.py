@@ -4,16 +4,18 @@ Built from a URDF (any serial one, or a modbot configuration) by ``kdl_chain.bui
 quantities are SI and in ``base_link``; joint vectors are checked (length, NaN/inf) and a bad one
 raises ``ModelError`` (a ``ValueError``) naming the joint.
 
-Every call goes through PyKDL's pybind11 bindings, which move one number per call; that, not KDL,
-is the cost of a 6-joint call from Python. So each solver input is a ``_JntVector``, a JntArray
-that remembers what it holds and is written only when the values change (a controller's
-``rnea(q, q̇, q̈)`` and ``gravity(q)`` in one cycle load q once), finiteness is one C-level
-``sum``, and the outputs are read by ``map`` into ``np.fromiter`` rather than a Python loop.
+The solvers run in ``modbot_kdl._kdl``, a compiled module over the same orocos_kdl library and the
+same chain (``kdl_chain.SegmentSpec`` builds both): one call takes the joint vectors as float64
+arrays (or lists), checks length and finiteness in C and returns a new numpy array, where PyKDL's
+bindings move one number per call (issue 18). Any other input is converted and checked here and
+the call retried, so lists, ints, float32 and strided arrays give the same numbers. ``chain`` is
+the PyKDL chain, for the IK solvers.
 
 >>> m = RobotModel.from_config("thesis_3dof")
 >>> [round(x, 6) + 0.0 for x in m.fk([0, 0, 0])[:3, 3]]  # tool0 at q = 0 (Table 3.1, eq. 3.6-3.8)
 [0.336, 0.0, 0.427]
 """
+import dataclasses
 import math
 import weakref
 
@@ -21,33 +23,11 @@ import numpy as np
 import PyKDL
 from urdf_parser_py.urdf import URDF
 
+from modbot_kdl._kdl import Model as _CompiledModel
 from modbot_kdl.errors import ModelError
 from modbot_kdl.kdl_chain import build_chain
 
 GRAVITY = (0.0, 0.0, -9.81)
-
-
-class _JntVector:
-    """A KDL JntArray and the joint values (a list) it holds; ``RobotModel._load`` writes it."""
-
-    __slots__ = ("array", "values", "set", "index")
-
-    def __init__(self, n):
-        self.array = PyKDL.JntArray(n)
-        self.values = [0.0] * n
-        self.set, self.index = self.array.__setitem__, range(n)
-
-
-def frame_to_matrix(f):
-    """4x4 numpy matrix of a KDL Frame, from its quaternion and origin: two binding calls instead of
-    twelve, equal to the rotation's elements to 1e-15."""
-    x, y, z, w = f.M.GetQuaternion()
-    px, py, pz = f.p.__getstate__()
-    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
-    return np.array((1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy), px,
-                     2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx), py,
-                     2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy), pz,
-                     0.0, 0.0, 0.0, 1.0)).reshape(4, 4)
 
 
 class RobotModel:
@@ -67,20 +47,7 @@ class RobotModel:
         self.velocity_limits = np.array([j.velocity for j in kdl.joints])
         self.effort_limits = np.array([j.effort for j in kdl.joints])
         self.link_names = list(kdl.link_offsets)
-        g = PyKDL.Vector(*gravity)
-        self._fk = PyKDL.ChainFkSolverPos_recursive(self.chain)
-        self._jac = PyKDL.ChainJntToJacSolver(self.chain)
-        self._rne = PyKDL.ChainIdSolver_RNE(self.chain, g)
-        self._dyn = PyKDL.ChainDynParam(self.chain, g)
-        self._q, self._qd, self._qdd = (_JntVector(self.n) for _ in range(3))
-        self._tau = PyKDL.JntArray(self.n)
-        self._tau_item, self._index = self._tau.__getitem__, range(self.n)
-        self._square = [(i, j) for i in range(self.n) for j in range(self.n)]
-        self._jac_index = [(i, j) for i in range(6) for j in range(self.n)]
-        self._frame = PyKDL.Frame()
-        self._J = PyKDL.Jacobian(self.n)
-        self._M = PyKDL.JntSpaceInertiaMatrix(self.n)
-        self._zero_wrenches = [PyKDL.Wrench() for _ in range(self.chain.getNrOfSegments())]
+        self._c = _CompiledModel(*kdl.tables(), self.gravity_vector)
 
     # construction
     @classmethod
@@ -102,50 +69,33 @@ class RobotModel:
         """A copy with a point mass (kg) at the tip link, ``com`` (m) in the tip frame (thesis §3.5)."""
         if not (math.isfinite(mass) and mass >= 0):
             raise ModelError(f"payload mass must be a finite number ≥ 0 kg, got {mass}")
-        chain = PyKDL.Chain()
-        n_seg = self.chain.getNrOfSegments()
-        tip_in_last = self.chain.getSegment(n_seg - 1).getFrameToTip()
+        segments = list(self._kdl.segments)
+        tip_in_last = self.chain.getSegment(len(segments) - 1).getFrameToTip()
         point = tip_in_last * PyKDL.Vector(*com)
-        for k in range(n_seg):
-            s = self.chain.getSegment(k)
-            inertia = s.getInertia()
-            if k == n_seg - 2:       # the last moving segment carries the fixed tip segment
-                inertia = inertia + PyKDL.RigidBodyInertia(mass, point)
-            chain.addSegment(PyKDL.Segment(s.getName(), s.getJoint(), s.getFrameToTip(), inertia))
-        kdl = type(self._kdl)(chain, self._kdl.joints, self._kdl.link_offsets, self.base_link, self.tip_link)
+        last = segments[-2]          # the last moving segment carries the fixed tip segment
+        segments[-2] = dataclasses.replace(last, inertia=last.inertia + ((mass, point.x(), point.y(), point.z(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),))
+        kdl = dataclasses.replace(self._kdl, segments=segments)
         return RobotModel(kdl, self.urdf, self.gravity_vector)
 
     # argument checking and conversion
-    def _values(self, values, what="q"):
-        """A joint vector as a list of floats, checking length and finiteness (ModelError names the joint)."""
-        try:
-            v = values.tolist() if type(values) is np.ndarray and values.dtype == np.float64 \
-                else [float(x) for x in values]
-        except (TypeError, ValueError):
-            raise ModelError(f"{what} must be a sequence of {self.n} numbers, got {values!r}") from None
-        if len(v) != self.n:
-            raise ModelError(f"{what} has {len(v)} values; {self.n} needed for {', '.join(self.joint_names)}")
-        if not math.isfinite(sum(v)):           # one C-level pass; find the culprit only on failure
-            for i, x in enumerate(v):
-                if not math.isfinite(x):
-                    raise ModelError(f"{what}[{i}] ({self.joint_names[i]}) is {x}: must be finite")
-        return v
-
-    def _load(self, values, target, what="q"):
-        """The KDL JntArray of ``target`` (a _JntVector) holding the checked joint vector; written
-        only if the values changed."""
-        v = self._values(values, what)
-        if v != target.values:
-            any(map(target.set, target.index, v))     # __setitem__ returns None: any() runs the map out in C
-            target.values = v
-        return target.array
-
-    def _torques(self):
-        return np.fromiter(map(self._tau_item, self._index), float, self.n)
-
     def check(self, q, what="q"):
         """q as a float array, or ModelError naming the offending joint."""
-        return np.array(self._values(q, what), dtype=float)
+        try:
+            v = np.array([float(x) for x in q])
+        except (TypeError, ValueError):
+            raise ModelError(f"{what} must be a sequence of {self.n} numbers, got {q!r}") from None
+        if len(v) != self.n:
+            raise ModelError(f"{what} has {len(v)} values; {self.n} needed for {', '.join(self.joint_names)}")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            i = bad[0]
+            raise ModelError(f"{what}[{i}] ({self.joint_names[i]}) is {v[i]}: must be finite")
+        return v
+
+    def _checked(self, *vectors):
+        """The joint vectors q, qd, qdd checked and converted here: the path of any input the
+        compiled call refused, so that its ModelError names the joint."""
+        return [self.check(v, what) for v, what in zip(vectors, ("q", "qd", "qdd"))]
 
     def within_limits(self, q, tol=1e-9):
         q = self.check(q)
@@ -154,21 +104,20 @@ class RobotModel:
     # kinematics
     def fk(self, q, all_links=False):
         """Tip pose (4x4) in base_link; with ``all_links`` a dict link → pose for every chain link."""
-        jq = self._load(q, self._q)
         if not all_links:
-            self._fk.JntToCart(jq, self._frame)
-            return frame_to_matrix(self._frame)
-        segment_poses = {-1: np.eye(4)}
-        for k in range(self.n):
-            f = PyKDL.Frame()
-            self._fk.JntToCart(jq, f, k + 1)
-            segment_poses[k] = frame_to_matrix(f)
+            try:
+                return self._c.fk(q)
+            except (TypeError, ValueError):
+                return self._c.fk(*self._checked(q))
+        segment_poses = {-1: np.eye(4), **dict(enumerate(self._c.segment_poses(*self._checked(q))))}
         return {link: segment_poses[seg] @ off for link, (seg, off) in self._kdl.link_offsets.items()}
 
     def jacobian(self, q):
         """6 x n geometric Jacobian (eq. 3.9): rows vx vy vz wx wy wz in base_link, point at the tip."""
-        self._jac.JntToJac(self._load(q, self._q), self._J)
-        return np.fromiter(map(self._J.__getitem__, self._jac_index), float, 6 * self.n).reshape(6, self.n)
+        try:
+            return self._c.jacobian(q)
+        except (TypeError, ValueError):
+            return self._c.jacobian(*self._checked(q))
 
     def task_jacobian(self, q):
         """The Jacobian rows that singularity is judged on: position rows if n < 6, else all."""
@@ -204,35 +153,39 @@ class RobotModel:
         ``f_ext``: an optional wrench (fx, fy, fz, tx, ty, tz) that the environment applies to the
         tip, in base_link axes at the tip origin.
         """
-        jq, jqd, jqdd = self._load(q, self._q), self._load(qd, self._qd, "qd"), self._load(qdd, self._qdd, "qdd")
-        wrenches = self._zero_wrenches
         if f_ext is not None:
-            f = [float(x) for x in f_ext]
-            if len(f) != 6 or not all(map(math.isfinite, f)):
+            try:
+                f = np.array([float(x) for x in f_ext])
+            except (TypeError, ValueError):
+                f = None
+            if f is None or len(f) != 6 or not np.all(np.isfinite(f)):
                 raise ModelError(f"f_ext must be 6 finite numbers (fx fy fz tx ty tz), got {f_ext!r}")
-            self._fk.JntToCart(jq, self._frame)
-            R = self._frame.M.Inverse()
-            wrenches = [PyKDL.Wrench() for _ in wrenches]
-            wrenches[-1] = PyKDL.Wrench(R * PyKDL.Vector(*f[:3]), R * PyKDL.Vector(*f[3:]))
-        rc = self._rne.CartToJnt(jq, jqd, jqdd, wrenches, self._tau)
-        if rc < 0:
-            raise ModelError(f"KDL RNE failed (error {rc})")
-        return self._torques()
+            return self._c.rnea(*self._checked(q, qd, qdd), f)
+        try:
+            return self._c.rnea(q, qd, qdd)
+        except (TypeError, ValueError):
+            return self._c.rnea(*self._checked(q, qd, qdd))
 
     def mass_matrix(self, q):
         """Joint-space inertia matrix M(q) (eq. 3.50), symmetric positive definite."""
-        self._dyn.JntToMass(self._load(q, self._q), self._M)
-        return np.fromiter(map(self._M.__getitem__, self._square), float, self.n * self.n).reshape(self.n, self.n)
+        try:
+            return self._c.mass_matrix(q)
+        except (TypeError, ValueError):
+            return self._c.mass_matrix(*self._checked(q))
 
     def coriolis(self, q, qd):
         """Coriolis and centrifugal torques C(q, q̇) q̇ (eq. 3.53's second term)."""
-        self._dyn.JntToCoriolis(self._load(q, self._q), self._load(qd, self._qd, "qd"), self._tau)
-        return self._torques()
+        try:
+            return self._c.coriolis(q, qd)
+        except (TypeError, ValueError):
+            return self._c.coriolis(*self._checked(q, qd))
 
     def gravity(self, q):
         """Gravity torques G(q) (eq. 3.53's last term), gravity along ``gravity_vector``."""
-        self._dyn.JntToGravity(self._load(q, self._q), self._tau)
-        return self._torques()
+        try:
+            return self._c.gravity(q)
+        except (TypeError, ValueError):
+            return self._c.gravity(*self._checked(q))
 
 
 def per_model(factory):
