@@ -3,10 +3,11 @@ gravity and fk ≤ 1.5× KDL's call on pre-filled arrays, in the same run).
 
     python bench/dynamics_bench.py [CONFIG] [-n CALLS]
 
-Each RobotModel call (numpy in, numpy out, argument checks included) is timed twice: on a new
-state every call (cycling through 64 random states, so no input is reused) and on one state
-(the same q again, as in a control cycle that calls rnea and gravity on one measured q: the KDL
-arrays are not written again). The floor is the bare PyKDL solver call on pre-filled JntArrays.
+Each RobotModel call (numpy in, numpy out, argument checks included; the compiled
+``modbot_kdl._kdl``) is timed twice: on a new state every call (cycling through 64 random
+states, so no input is reused) and on one state (the same q again, as in a control cycle that
+calls rnea and gravity on one measured q). The floor is the bare PyKDL solver call on pre-filled
+JntArrays; the ratios are RobotModel's time over it.
 Times are this process's CPU time, best of 5 repeats, with the ``uptime`` load printed (the
 machine is shared).
 """

@@ -49,5 +49,6 @@ def test_package_exists(name):
     package, *rest = name.split(".")
     assert package in PACKAGES, f"docs/ARCHITECTURE.md names package `{package}`, which is not in src/"
     module = os.path.join(REPO, "src", package, "src", package, *rest[:1])
-    assert not rest or os.path.isdir(module) or os.path.isfile(module + ".py"), \
+    compiled = rest and os.path.isfile(os.path.join(REPO, "src", package, "src", rest[0] + ".cpp"))   # modbot_kdl._kdl
+    assert not rest or os.path.isdir(module) or os.path.isfile(module + ".py") or compiled, \
         f"docs/ARCHITECTURE.md names `{name}`: no module {'.'.join([package] + rest[:1])}"
