@@ -7,9 +7,9 @@ Each RobotModel call (numpy in, numpy out, argument checks included; the compile
 ``modbot_kdl._kdl``) is timed twice: on a new state every call (cycling through 64 random
 states, so no input is reused) and on one state (the same q again, as in a control cycle that
 calls rnea and gravity on one measured q). The floor is the bare PyKDL solver call on pre-filled
-JntArrays; the ratios are RobotModel's time over it.
-Times are this process's CPU time, best of 5 repeats, with the ``uptime`` load printed (the
-machine is shared).
+JntArrays; the ratios are RobotModel's time over it. Times are this process's CPU time, best of
+5 repeats (the floor and the two calls timed in turn in each), with the ``uptime`` load printed
+(the machine is shared).
 """
 import argparse
 import os
@@ -24,15 +24,17 @@ from modbot_kdl.model import RobotModel
 STATES = 64
 
 
-def per_call(fn, n):
-    """µs of CPU time per call of fn(k), k = 0 … n-1, best of 5 repeats."""
-    best = float("inf")
+def per_call(fns, n):
+    """µs of CPU time per call of each fn(k), k = 0 … n-1: best of 5 repeats, the functions timed
+    in turn within each repeat so that a change of load hits all of them alike."""
+    best = [float("inf")] * len(fns)
     for _ in range(5):
-        t = time.process_time()
-        for k in range(n):
-            fn(k)
-        best = min(best, (time.process_time() - t) / n)
-    return best * 1e6
+        for i, fn in enumerate(fns):
+            t = time.process_time()
+            for k in range(n):
+                fn(k)
+            best[i] = min(best[i], (time.process_time() - t) / n)
+    return [b * 1e6 for b in best]
 
 
 def jnt(values):
@@ -70,9 +72,8 @@ def main():
     ]
     print(f"  {'call':<12} {'KDL floor':>10} {'new state':>10} {'ratio':>6} {'same state':>11} {'ratio':>6}  (us/call)")
     for name, floor, new, same in rows:
-        f = per_call(floor, args.n) if floor else None
-        a = per_call(new, args.n)
-        b = per_call(same, args.n) if same else None
+        times = iter(per_call([fn for fn in (floor, new, same) if fn], args.n))
+        f, a, b = (next(times) if fn else None for fn in (floor, new, same))
         cells = [f"{f:10.2f}" if f else f"{'':10}", f"{a:10.2f}", f"{a / f:6.2f}" if f else f"{'':6}",
                  f"{b:11.2f}" if b else f"{'':11}", f"{b / f:6.2f}" if f and b else ""]
         print(f"  {name:<12} " + " ".join(cells))

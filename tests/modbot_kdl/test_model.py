@@ -1,4 +1,5 @@
 """RobotModel: KDL kinematics and dynamics, checked against independent computations."""
+import array
 import math
 
 import numpy as np
@@ -77,14 +78,16 @@ def test_bad_joint_vectors_are_refused_by_name():
 
 def test_reused_kdl_arrays_give_the_numbers_of_a_fresh_model():
     """The compiled model reuses its JntArrays and solvers: any order of calls, repeated or new
-    states, lists, ints, float32 and strided arrays give exactly a fresh model's numbers."""
+    states, lists, tuples, buffers, ints, float32 and strided arrays give exactly a fresh model's
+    numbers."""
     m = RobotModel.from_config("arm_6dof")
     rng = np.random.default_rng(7)
     states = rng.uniform(-2, 2, (4, 3, m.n))
     calls = [("rnea", 3), ("gravity", 1), ("fk", 1), ("coriolis", 2), ("mass_matrix", 1), ("jacobian", 1)]
     for k in [0, 0, 1, 0, 2, 2, 3, 1]:
         for name, args in calls:
-            for convert in (lambda a: a, list, lambda a: a.astype(np.float32), lambda a: np.repeat(a, 2)[::2]):
+            for convert in (lambda a: a, list, tuple, lambda a: array.array("d", a), lambda a: a.astype(np.float32),
+                            lambda a: np.repeat(a, 2)[::2]):
                 values = [convert(v) for v in states[k][:args]]
                 fresh = getattr(RobotModel(m._kdl), name)(*values)      # new KDL arrays and solvers
                 assert np.array_equal(getattr(m, name)(*values), fresh), (name, k)

@@ -3,9 +3,11 @@
 // PyKDL's bindings move one number per call, which costs more than KDL's own RNE on a 6-joint
 // arm. Here a Model owns the same KDL::Chain the Python side built (rebuilt from the per-segment
 // floats of kdl_chain.SegmentSpec, so the numbers are bit-for-bit PyKDL's), its solvers and its
-// JntArrays; each call reads float64 buffers (or lists of floats), checks length and finiteness,
-// and returns a new numpy array. Anything else raises TypeError / ValueError, on which
-// RobotModel converts and checks the input in Python (its ModelError names the joint) and retries.
+// JntArrays. Each call (METH_FASTCALL) reads its joint vectors straight from 1-D float64 numpy
+// arrays (numpy's C API: cheaper than asking a fresh view for its buffer), from any other float64
+// buffer, or from a list / tuple of numbers; checks length and finiteness; and returns a new numpy
+// array. Anything else raises TypeError / ValueError, on which RobotModel converts and checks the
+// input in Python (its ModelError names the joint) and retries.
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
@@ -57,7 +59,7 @@ Py_ssize_t table(PyObject* obj, Py_buffer* view, Py_ssize_t columns, const char*
     return view->shape[0];
 }
 
-// Reads a vector of n finite numbers (a float64 buffer, or a list / tuple of numbers) into out.
+// Reads a vector of n finite numbers (a float64 array or buffer, a list / tuple of numbers) into out.
 bool read_vector(PyObject* obj, double* out, Py_ssize_t n, const char* what) {
     if (PyList_CheckExact(obj) || PyTuple_CheckExact(obj)) {
         Py_ssize_t size = PySequence_Fast_GET_SIZE(obj);
@@ -75,6 +77,19 @@ bool read_vector(PyObject* obj, double* out, Py_ssize_t n, const char* what) {
             if (out[i] == -1.0 && PyErr_Occurred())
                 return false;
         }
+    } else if (PyArray_Check(obj)) {
+        PyArrayObject* a = reinterpret_cast<PyArrayObject*>(obj);
+        if (PyArray_NDIM(a) != 1 || PyArray_TYPE(a) != NPY_DOUBLE || !PyArray_ISNOTSWAPPED(a)) {
+            PyErr_Format(PyExc_TypeError, "%s must be a 1-D float64 array", what);
+            return false;
+        }
+        if (PyArray_DIM(a, 0) != n) {
+            PyErr_Format(PyExc_ValueError, "%s has %zd values, %zd needed", what, PyArray_DIM(a, 0), n);
+            return false;
+        }
+        const char* p = PyArray_BYTES(a);
+        for (Py_ssize_t i = 0; i < n; ++i, p += PyArray_STRIDE(a, 0))
+            std::memcpy(out + i, p, sizeof(double));
     } else {
         Py_buffer view;
         if (PyObject_GetBuffer(obj, &view, PyBUF_STRIDED_RO | PyBUF_FORMAT) < 0)
