@@ -212,12 +212,12 @@ PyObject* Model_jacobian(Model* self, PyObject* const* args, Py_ssize_t nargs) {
 
 PyObject* Model_rnea(Model* self, PyObject* const* args, Py_ssize_t nargs) {
     Solvers* s = self->s;
-    if (!read_args(s, args, nargs < 3 ? nargs : 3, 3, "rnea"))
-        return nullptr;
-    if (nargs > 4) {
+    if (nargs < 3 || nargs > 4) {
         PyErr_SetString(PyExc_TypeError, "rnea takes q, qd, qdd and an optional tip wrench");
         return nullptr;
     }
+    if (!read_args(s, args, 3, 3, "rnea"))
+        return nullptr;
     KDL::Wrenches& w = s->wrenches;
     std::fill(w.begin(), w.end(), KDL::Wrench::Zero());
     if (nargs == 4 && args[3] != Py_None) {
