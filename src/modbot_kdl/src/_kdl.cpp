@@ -26,8 +26,11 @@
 
 namespace {
 
-constexpr Py_ssize_t SEGMENT_FIELDS = 19;   // joint type, origin (3), axis (3), tip rotation (9, row-major), tip position (3)
-constexpr Py_ssize_t TERM_FIELDS = 11;      // segment, mass, centre of mass (3), Ixx Iyy Izz Ixy Ixz Iyz at it
+// kdl_chain.KdlChain.tables(): per segment the joint type, origin (3), axis (3), tip rotation (9,
+// row-major) and tip position (3); per inertia term its segment, mass, centre of mass (3) and
+// Ixx Iyy Izz Ixy Ixz Iyz at it.
+constexpr Py_ssize_t SEGMENT_FIELDS = 19;
+constexpr Py_ssize_t TERM_FIELDS = 11;
 
 struct Solvers {
     KDL::Chain chain;
@@ -291,8 +294,8 @@ int Model_init(Model* self, PyObject* args, PyObject* kwds) {
         if (r[0] != k || k < 0 || k >= n_seg)
             error = "an inertia term names no segment";
         else
-            inertia[k] = inertia[k] + KDL::RigidBodyInertia(r[1], KDL::Vector(r[2], r[3], r[4]),
-                                                            KDL::RotationalInertia(r[5], r[6], r[7], r[8], r[9], r[10]));
+            inertia[k] = inertia[k] + KDL::RigidBodyInertia(
+                r[1], KDL::Vector(r[2], r[3], r[4]), KDL::RotationalInertia(r[5], r[6], r[7], r[8], r[9], r[10]));
     }
     auto s = std::make_unique<Solvers>();
     for (Py_ssize_t k = 0; k < n_seg && !error; ++k) {
@@ -351,7 +354,8 @@ PyObject* Model_nr_of_joints(PyObject* self, void*) {
     return PyLong_FromUnsignedLong(m->s ? m->s->n : 0);
 }
 
-#define METHOD(name, doc) {#name, reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(guarded<Model_##name>)), METH_FASTCALL, doc}
+#define METHOD(name, doc) \
+    {#name, reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)()>(guarded<Model_##name>)), METH_FASTCALL, doc}
 
 PyMethodDef Model_methods[] = {
     METHOD(fk, "fk(q) -> 4x4 pose of the chain's tip"),

@@ -73,7 +73,8 @@ class RobotModel:
         tip_in_last = self.chain.getSegment(len(segments) - 1).getFrameToTip()
         point = tip_in_last * PyKDL.Vector(*com)
         last = segments[-2]          # the last moving segment carries the fixed tip segment
-        segments[-2] = dataclasses.replace(last, inertia=last.inertia + ((mass, point.x(), point.y(), point.z(), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),))
+        point_mass = (mass, point.x(), point.y(), point.z()) + (0.0,) * 6      # no rotational inertia
+        segments[-2] = dataclasses.replace(last, inertia=last.inertia + (point_mass,))
         kdl = dataclasses.replace(self._kdl, segments=segments)
         return RobotModel(kdl, self.urdf, self.gravity_vector)
 
