@@ -153,11 +153,11 @@ PyObject* vector_out(const KDL::JntArray& v) {
 template <class Matrix>
 PyObject* matrix_out(const Matrix& m) {
     npy_intp dims[] = {static_cast<npy_intp>(m.rows()), static_cast<npy_intp>(m.cols())};
-    std::vector<double> rows(m.rows() * m.cols());
-    for (Eigen::Index i = 0; i < m.rows(); ++i)
-        for (Eigen::Index j = 0; j < m.cols(); ++j)
-            rows[i * m.cols() + j] = m(i, j);
-    return new_array(2, dims, rows.data());
+    PyObject* a = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
+    if (a)
+        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(a))), m.rows(), m.cols()) = m;
+    return a;
 }
 
 void put_frame(const KDL::Frame& f, double* T) {
