@@ -7,6 +7,8 @@
   <license>BSD-3-Clause</license>
 
   <buildtool_depend>catkin</buildtool_depend>
+  <build_depend>pybind11-dev</build_depend>  <!-- the compiled box bounds, modbot_planner._boxes -->
+  <build_depend>python3-dev</build_depend>
   <exec_depend>modbot_kdl</exec_depend>
   <exec_depend>modbot_program</exec_depend>
   <exec_depend>rospy</exec_depend>

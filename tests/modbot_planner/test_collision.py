@@ -4,6 +4,7 @@ import pybullet
 import pytest
 
 from modbot_description.acm import _Scene
+import box_reference
 from modbot_planner.boxes import FREE, HIT, UNKNOWN
 from modbot_planner.collision import CollisionChecker
 from modbot_planner.errors import PlanningError
@@ -184,6 +185,27 @@ def test_box_bounds_never_contradict_pybullet(robot, request):
     assert np.count_nonzero(status == UNKNOWN) < 0.1 * len(Q)          # the bounds decide most states
     assert 0.05 < exact.mean() < 0.95                                   # both kinds are in the sample
     assert np.array_equal(checker.valid_batch(Q), exact)
+
+
+@pytest.mark.parametrize("robot", ["p3", "p6"])
+def test_compiled_box_bounds_classify_like_the_numpy_reference(robot, request):
+    """The kernel (modbot_planner._boxes) gives box_reference's verdict on every state, with the
+    fingers open and closed; motion checks' stop_at_hit ends exactly at the first HIT."""
+    planner = request.getfixturevalue(robot)
+    _mixed_scene(planner)
+    checker = planner.checker
+    Q = np.concatenate([random_states(planner.model, 4000, 11) * 2, random_states(planner.model, 4000, 12) * 0.5])
+    try:
+        for servo in (planner.gripper.servo_open, planner.gripper.servo_closed):
+            planner.hold_gripper(servo)
+            checker._sync()
+            status = checker._boxes.classify(Q)
+            assert np.array_equal(status, box_reference.classify(checker._boxes, Q))
+            assert min(np.count_nonzero(status == v) for v in (FREE, HIT, UNKNOWN)) > 50
+            first = int(np.argmax(status == HIT))
+            assert np.array_equal(checker._boxes.classify(Q, stop_at_hit=True), status[:first + 1])
+    finally:
+        planner.hold_gripper(planner.gripper.servo_open)
 
 
 def test_box_bounds_follow_held_fingers_and_leave_attached_objects_to_pybullet(p6):

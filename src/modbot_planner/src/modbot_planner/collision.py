@@ -25,12 +25,14 @@ padding) the robot's broadphase boxes overlap (``getOverlappingObjects``, ~1 µs
 ``getClosestPoints`` (~10 µs); world bodies are masked out of the broadphase pairs, and the
 contact breaking threshold is 1 mm: about 88 µs a state on arm_6dof.
 
-**Many states at once** (``valid_batch``, ``motion_valid``, ``check_motion``): the box bounds of
-boxes.py, built from the same URDF, ACM pairs, padding and touch links, decide every state they
-can prove free or in collision for all states in one numpy pass, and pybullet checks the few
-(about 3 % of random states) they leave undecided: the answers are ``is_valid``'s, several times
+**Many states at once** (``valid_batch``, ``first_invalid``, ``motion_valid``, ``check_motion``,
+and ``certify`` in planner.py): the box bounds of boxes.py (a compiled kernel), built from the
+same URDF, ACM pairs, padding and touch links, decide every state they can prove free or in
+collision, and pybullet checks the few (about 3 % of random states) they leave undecided. The
+bounds are conservative — FREE only when every pair's lower distance bound clears its threshold,
+HIT only when an upper bound fails it — so the answers are exactly ``is_valid``'s, many times
 cheaper (bench/planning_bench.py; docs/RESULTS.md). With attached objects the bounds are off and
-pybullet checks every state. ``certify`` (planner.py) uses ``is_valid``: pybullet alone.
+pybullet checks every state.
 
 Motion checks bound how far any point of the robot can move: a joint step Δq moves no point more
 than Σ rᵢ|Δqᵢ|, rᵢ the largest distance from joint i's origin to geometry beyond it (``radii``,
@@ -383,6 +385,21 @@ class CollisionChecker:
         self.checks += len(Q) - int(np.count_nonzero(status == UNKNOWN))
         return valid
 
+    def first_invalid(self, Q):
+        """The index of the first row of Q (N × n) that is not ``is_valid``, None if all are: the
+        box bounds classify the rows up to their first proven collision, pybullet decides the
+        rows before it that they leave open, in order."""
+        self._sync()
+        Q = np.asarray(Q, float).reshape(-1, self.n)
+        if self._boxes is None:
+            return next((k for k, q in enumerate(Q) if not self.is_valid(q)), None)
+        status = self._boxes.classify(Q, stop_at_hit=True)
+        self.checks += len(status) - int(np.count_nonzero(status == UNKNOWN))
+        for k in np.nonzero(status != FREE)[0]:
+            if status[k] == HIT or not self.is_valid(Q[k]):
+                return int(k)
+        return None
+
     def contacts(self, q):
         """Every colliding pair at q (one Contact per pair, the deepest point), deepest first."""
         best = {}
@@ -439,25 +456,18 @@ class CollisionChecker:
         for k0 in range(0 if include_start else 1, steps + 1, MOTION_BATCH):
             f = np.arange(k0, min(k0 + MOTION_BATCH, steps + 1)) / steps
             Q = q_a + f[:, None] * (q_b - q_a)
-            bad = np.nonzero(~self.valid_batch(Q))[0]
-            if len(bad):
-                k = bad[0]
+            k = self.first_invalid(Q)
+            if k is not None:
                 return MotionCollision(float(f[k]), Q[k], tuple(self.contacts(Q[k])))
         return None
 
     def motion_valid(self, q_a, q_b, max_step=None):
         """True when the states along q_a → q_b (q_b included, q_a not) spaced as in
-        ``check_motion`` are all valid: one ``valid_batch`` call, for the planner's motion checks."""
+        ``check_motion`` are all valid: one ``first_invalid`` call, for the planner's motion checks."""
         q_a, q_b = np.asarray(q_a, float), np.asarray(q_b, float)
         steps = max(1, int(math.ceil(self.displacement_bound(q_b - q_a) / (max_step or self.max_step))))
         f = np.arange(1, steps + 1) / steps
-        Q = q_a + f[:, None] * (q_b - q_a)
-        self._sync()
-        if self._boxes is None:
-            return all(self.is_valid(q) for q in Q)
-        status = self._boxes.classify(Q)
-        self.checks += len(Q) - int(np.count_nonzero(status == UNKNOWN))
-        return not (status == HIT).any() and all(self.is_valid(q) for q in Q[status == UNKNOWN])
+        return self.first_invalid(q_a + f[:, None] * (q_b - q_a)) is None
 
     def describe(self, q):
         """'a – b, c – d' for the colliding pairs at q ('' when free)."""

@@ -492,6 +492,8 @@ class Planner:
     def certify(self, trajectory, max_step=None, checker=None):
         """The first collision of the motion the controller executes (the cubics between the
         points, sampled ≤ ``max_step`` of robot motion apart): (interval, MotionCollision) or None.
+        Exact: the samples go through ``first_invalid``, where a state the conservative box bounds
+        call free is provably free and pybullet decides every state they leave open.
         ``checker``: another CollisionChecker of this robot (e.g. without padding), default ours."""
         checker = checker or self.checker
         pts = trajectory.points
@@ -504,11 +506,16 @@ class Planner:
         T = np.diff(t)
         if not checker.is_valid(q[0]):
             return 0, MotionCollision(0.0, q[0], tuple(checker.contacts(q[0])))
+        samples, where = [], []                  # every interval's states, checked in one batch
         for k in range(len(T)):
             m = max(1, int(math.ceil(float(radii @ v_ext[k]) * T[k] / step)))
             tau = (np.arange(1, m + 1) / m * T[k])[:, None]
             _, _, c2, c3 = cubic(q[k], q[k + 1], qd[k], qd[k + 1], T[k])     # the controller's cubic
-            for j, x in enumerate(q[k] + qd[k] * tau + c2 * tau ** 2 + c3 * tau ** 3):
-                if not checker.is_valid(x):
-                    return k, MotionCollision(float((t[k] + tau[j, 0]) / t[-1]), x, tuple(checker.contacts(x)))
-        return None
+            samples.append(q[k] + qd[k] * tau + c2 * tau ** 2 + c3 * tau ** 3)
+            where += [(k, t[k] + tau[j, 0]) for j in range(m)]
+        bad = checker.first_invalid(np.concatenate(samples))
+        if bad is None:
+            return None
+        k, at = where[bad]
+        x = np.concatenate(samples)[bad]
+        return k, MotionCollision(float(at / t[-1]), x, tuple(checker.contacts(x)))
