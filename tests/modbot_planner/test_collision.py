@@ -204,7 +204,12 @@ def test_compiled_box_bounds_classify_like_the_numpy_reference(robot, request):
             assert min(np.count_nonzero(status == v) for v in (FREE, HIT, UNKNOWN)) > 50
             first = int(np.argmax(status == HIT))
             assert np.array_equal(checker._boxes.classify(Q, stop_at_hit=True), status[:first + 1])
+        wider = checker._boxes.classify(Q, margin=0.02)                # motion checks' margin: a wider padding
+        checker._boxes.set_world(planner.scene.world.values(), checker.padding + 0.02)
+        assert np.array_equal(wider, box_reference.classify(checker._boxes, Q))
+        assert np.count_nonzero(wider == FREE) < np.count_nonzero(checker._boxes.classify(Q, margin=-0.02) == FREE)
     finally:
+        checker._boxes.set_world(planner.scene.world.values(), checker.padding)
         planner.hold_gripper(planner.gripper.servo_open)
 
 
@@ -222,7 +227,9 @@ def test_box_bounds_follow_held_fingers_and_leave_attached_objects_to_pybullet(p
     assert np.array_equal(checker.valid_batch(Q), [checker.is_valid(q) for q in Q])
 
 
-def test_motion_valid_agrees_with_check_motion(p3):
+def test_motion_valid_passes_only_lines_that_check_motion_finds_free(p3):
+    """motion_valid is check_motion's test with the padding kept by a margin between the states:
+    what it passes is free at 5 mm and at 1 mm, what check_motion blocks it refuses."""
     p3.scene.add_box("box", *BOX)
     rng = np.random.default_rng(9)
     free = blocked = 0
@@ -230,7 +237,10 @@ def test_motion_valid_agrees_with_check_motion(p3):
         a, b = rng.uniform(-1.5, 1.5, (2, 3))
         if not (p3.checker.is_valid(a) and p3.checker.is_valid(b)):
             continue
-        ok = p3.checker.check_motion(a, b) is None
-        assert p3.checker.motion_valid(a, b) == ok
-        free, blocked = free + ok, blocked + (not ok)
+        ok = p3.checker.motion_valid(a, b)
+        if ok:
+            assert p3.checker.check_motion(a, b) is None and p3.checker.check_motion(a, b, max_step=0.001) is None
+        else:
+            blocked += p3.checker.check_motion(a, b) is not None
+        free += ok
     assert free and blocked

@@ -11,7 +11,8 @@ from modbot_planner.goals import JointGoal, NamedGoal, PoseGoal
 from modbot_kdl.transforms import rotvec_matrix as rotation
 from modbot_planner.planner import Planner
 from modbot_planner.scene import Box
-from modbot_planner.timing import JointTrajectory, TrajectoryPoint, cubic_extremes, time_parameterize
+from modbot_planner.timing import (JointTrajectory, TrajectoryPoint, cubic_extremes, parameterize_polyline,
+                                   time_parameterize)
 
 # thesis_3dof: a box between the two sides the arm moves between, on a table
 BOX = ((0.06, 0.16, 0.3), (0.22, 0.0, 0.4))
@@ -53,6 +54,37 @@ def test_every_planned_path_is_collision_free_at_a_finer_resolution(p3):
         truth.close()
     finally:
         coarse.close()
+
+
+def test_motion_checks_leave_certification_nothing_to_find_on_a_grazing_line(p3):
+    """Issue 19's refusal: a joint-1 sweep lowered onto the box until its states just come inside
+    the padding (seeded). The planner's motion check (states 5 mm apart) passed lines whose timed
+    trajectory certification then flagged — its states lie between the planner's; now a line it
+    passes certifies (it keeps the padding + 2.5 mm at its states), and the same line 4 mm
+    clear of the padding still passes."""
+    p3.scene.add_box("box", (0.08, 0.3, 0.2), (0.22, 0.0, 0.45))
+    checker = p3.checker
+    rng = np.random.default_rng(2)
+    a = np.array([-1.2, *rng.uniform(-0.8, 0.8, 2)])
+    b = np.array([1.2, *a[1:]]) + np.r_[0.0, rng.normal(0, 0.1, 2)]
+    up = np.array([0.0, 1.0, 0.0])
+
+    def clear(s):              # the continuum of the shifted line, 0.2 mm apart, keeps the padding
+        return checker.check_motion(a + s * up, b + s * up, max_step=0.0002, include_start=True) is None
+
+    free, hit = -1.1, -1.0
+    assert clear(free) and not clear(hit)
+    for _ in range(30):
+        mid = 0.5 * (free + hit)
+        free, hit = (mid, hit) if clear(mid) else (free, mid)
+    for depth in np.logspace(-7, -5.5, 10):                        # rad beyond the boundary: inside the padding
+        s = hit + depth * np.sign(hit - free)
+        q_a, q_b = a + s * up, b + s * up
+        traj, _ = parameterize_polyline([q_a, q_b], p3.joint_names, p3.velocity_limits, p3.acceleration_limits, [0.0, 0.0])
+        if p3._motion_valid(q_a, q_b):
+            assert p3.certify(traj) is None, depth
+    clear_by = free + 0.03 * np.sign(free - hit)                    # 4 mm clear of the padding
+    assert p3._motion_valid(a + clear_by * up, b + clear_by * up)
 
 
 @pytest.mark.parametrize("planner", ["RRTstar", "RRTConnect"])

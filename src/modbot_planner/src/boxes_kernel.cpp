@@ -241,13 +241,14 @@ class Kernel {
     auto xk = need<uint8_t>(box_keep, "box_keep", {X, G});
     for (py::ssize_t k = 0; k < X; ++k) {
       WorldBox w{vec(xc.data(k, 0)), vec(xo.data(k, 0)), vec(xi.data(k, 0)), mat(xr.data(k, 0, 0)), 0.0, kept(xk, k)};
-      w.reach = std::sqrt(dot(w.outer, w.outer)) + pad_;
+      w.reach = std::sqrt(dot(w.outer, w.outer));
       boxes_.push_back(w);
     }
   }
 
-  // FREE / HIT / UNKNOWN per row of Q (N × n); with stop_at_hit the rows after the first HIT are left out.
-  py::array_t<int8_t> classify(py::handle Qobj, bool stop_at_hit) const {
+  // FREE / HIT / UNKNOWN per row of Q (N × n); with stop_at_hit the rows after the first HIT are left out;
+  // margin: added to the padding of the world objects.
+  py::array_t<int8_t> classify(py::handle Qobj, bool stop_at_hit, double margin) const {
     auto Q = need<double>(Qobj, "Q", {-1, n_});
     const py::ssize_t N = Q.shape(0);
     std::vector<int8_t> status;
@@ -257,7 +258,7 @@ class Kernel {
       std::vector<Mat> Rb(bodies_.size() + 1), Rg(shapes_.size());
       std::vector<Vec> pb(bodies_.size() + 1), cg(shapes_.size());
       for (py::ssize_t s = 0; s < N; ++s) {
-        const int8_t v = state(Q.data(s, 0), Rb, pb, Rg, cg);
+        const int8_t v = state(Q.data(s, 0), pad_ + margin, Rb, pb, Rg, cg);
         status.push_back(v);
         if (stop_at_hit && v == HIT) break;
       }
@@ -268,7 +269,7 @@ class Kernel {
   }
 
  private:
-  int8_t state(const double* q, std::vector<Mat>& Rb, std::vector<Vec>& pb, std::vector<Mat>& Rg,
+  int8_t state(const double* q, double pad, std::vector<Mat>& Rb, std::vector<Vec>& pb, std::vector<Mat>& Rg,
                std::vector<Vec>& cg) const {
     Rb[0] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
     pb[0] = {0, 0, 0};
@@ -298,8 +299,8 @@ class Kernel {
           in += std::fabs(reach[k]) * sh.inner[k];
           out += std::fabs(reach[k]) * sh.outer[k];
         }
-        if (height - in < pad_) return HIT;
-        if (height - out < pad_) unknown = true;
+        if (height - in < pad) return HIT;
+        if (height - out < pad) unknown = true;
       }
     }
     for (const auto& pr : pairs_) {
@@ -319,21 +320,21 @@ class Kernel {
       for (int g : w.shapes) {
         const Shape& sh = shapes_[g];
         const Vec D = sub(cg[g], w.centre);
-        if (!(std::sqrt(dot(D, D)) < sh.rho + w.radius + pad_)) continue;
-        if (point_box(w.centre, cg[g], Rg[g], sh.inner) - w.radius < pad_) return HIT;
-        if (point_box(w.centre, cg[g], Rg[g], sh.outer) - w.radius < pad_) unknown = true;
+        if (!(std::sqrt(dot(D, D)) < sh.rho + w.radius + pad)) continue;
+        if (point_box(w.centre, cg[g], Rg[g], sh.inner) - w.radius < pad) return HIT;
+        if (point_box(w.centre, cg[g], Rg[g], sh.outer) - w.radius < pad) unknown = true;
       }
     }
     for (const WorldBox& w : boxes_) {
       for (int g : w.shapes) {
         const Shape& sh = shapes_[g];
         const Vec D = sub(cg[g], w.centre);
-        const double reach = sh.rho + w.reach;
+        const double reach = sh.rho + w.reach + pad;
         if (!(dot(D, D) < reach * reach)) continue;
-        if (!(separation(cg[g], Rg[g], sh.outer, w.centre, w.R, w.outer) < pad_)) continue;
+        if (!(separation(cg[g], Rg[g], sh.outer, w.centre, w.R, w.outer) < pad)) continue;
         double upper = separation(cg[g], Rg[g], sh.inner, w.centre, w.R, w.inner);
         if (upper >= 0) upper = corner_distance(cg[g], Rg[g], sh.inner, w.centre, w.R, w.inner);
-        if (upper < pad_) return HIT;
+        if (upper < pad) return HIT;
         unknown = true;
       }
     }
@@ -358,6 +359,7 @@ PYBIND11_MODULE(_boxes, m) {
       .def(py::init<int, py::handle, py::handle, py::handle, py::handle, py::handle, py::handle, py::handle,
                     py::handle, py::handle, double, py::handle, py::handle, py::handle, py::handle, py::handle,
                     py::handle, py::handle, py::handle, py::handle, py::handle, py::handle, double>())
-      .def("classify", &Kernel::classify, py::arg("Q"), py::arg("stop_at_hit") = false,
-           "FREE / HIT / UNKNOWN (int8) per row of Q; stop_at_hit: end after the first HIT row.");
+      .def("classify", &Kernel::classify, py::arg("Q"), py::arg("stop_at_hit") = false, py::arg("margin") = 0.0,
+           "FREE / HIT / UNKNOWN (int8) per row of Q; stop_at_hit: end after the first HIT row; "
+           "margin (m): added to the world objects' padding.");
 }

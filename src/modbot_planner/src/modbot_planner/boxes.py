@@ -178,11 +178,12 @@ class BoxModel:
             rows(self._boxes, 0, (3,)), rows(self._boxes, 1, (3, 3)), rows(self._boxes, 2, (3,)),
             rows(self._boxes, 3, (3,)), rows(self._boxes, 4, (G,), np.uint8), self.padding)
 
-    def classify(self, Q, stop_at_hit=False):
+    def classify(self, Q, stop_at_hit=False, margin=0.0):
         """FREE, HIT or UNKNOWN (int8) for each state of Q (N, n), by the compiled kernel;
-        ``stop_at_hit``: only the states up to the first HIT (for motion checks)."""
+        ``stop_at_hit``: only the states up to the first HIT (for motion checks); ``margin`` (m):
+        kept from the world objects beyond the padding."""
         Q = np.asarray(Q, float).reshape(-1, self.n)
-        return self._kernel.classify(Q, stop_at_hit)
+        return self._kernel.classify(Q, stop_at_hit, margin)
 
 
 def _skew(a):

@@ -191,14 +191,14 @@ class CollisionChecker:
         self._synced = self.scene.version
 
     def _query_box(self, body, obj):
-        """The box the robot must overlap (broadphase AABBs) to come within padding of obj; None: always check."""
-        grow = self.padding + 0.001
+        """The object's box (lo, hi), which the robot's broadphase AABBs must overlap, grown by the
+        padding, to come within the padding of it; None: always check."""
         if isinstance(obj.shape, Plane):
             if not np.allclose(obj.pose[:3, :3], np.eye(3)):
                 return None
-            return [-1e6, -1e6, -1e6], [1e6, 1e6, float(obj.pose[2, 3]) + grow]
+            return np.array([-1e6, -1e6, -1e6]), np.array([1e6, 1e6, float(obj.pose[2, 3])])
         lo, hi = pybullet.getAABB(body, -1, physicsClientId=self._client)
-        return [x - grow for x in lo], [x + grow for x in hi]
+        return np.array(lo), np.array(hi)
 
     def _add_body(self, obj):
         c = self._client
@@ -340,11 +340,14 @@ class CollisionChecker:
             raise PlanningError(f"a state needs {self.n} joint values ({', '.join(self.joint_names)}), got {len(q)}")
         pybullet.resetJointStatesMultiDof(self._body, self._arm, [[float(v)] for v in q], physicsClientId=self._client)
 
-    def _collisions(self, q, first):
+    def _collisions(self, q, first, margin=0.0):
+        """The colliding pairs at q (the first only with ``first``); ``margin`` (m): kept from the
+        world objects beyond the padding."""
         self._sync()
         self.checks += 1
         self._set(q)
         c, body, names, tol = self._client, self._body, self._names, -self.tolerance
+        padding = self.padding + margin
         hits = []
         pybullet.performCollisionDetection(physicsClientId=c)
         for p in pybullet.getContactPoints(body, body, physicsClientId=c):
@@ -352,15 +355,17 @@ class CollisionChecker:
                 hits.append(Contact(names[p[3]], names[p[4]], p[8]))
                 if first:
                     return hits
+        grow = padding + 0.001
         for wbody, obj, box in self._nearby:
             if box is not None:              # broadphase first: ~1 µs, where getClosestPoints takes ~10
-                near = pybullet.getOverlappingObjects(box[0], box[1], physicsClientId=c)
+                near = pybullet.getOverlappingObjects((box[0] - grow).tolist(), (box[1] + grow).tolist(),
+                                                      physicsClientId=c)
                 if not near or all(b != body for b, _ in near):
                     continue
             touch = obj.touch_links
-            for p in pybullet.getClosestPoints(body, wbody, self.padding, physicsClientId=c):
+            for p in pybullet.getClosestPoints(body, wbody, padding, physicsClientId=c):
                 link = p[3]
-                limit = tol if link in self._attached_links else self.padding
+                limit = tol if link in self._attached_links else padding
                 if p[8] < limit and names[link] not in touch:
                     hits.append(Contact(names[link], obj.name, p[8]))
                     if first:
@@ -385,18 +390,19 @@ class CollisionChecker:
         self.checks += len(Q) - int(np.count_nonzero(status == UNKNOWN))
         return valid
 
-    def first_invalid(self, Q):
+    def first_invalid(self, Q, margin=0.0):
         """The index of the first row of Q (N × n) that is not ``is_valid``, None if all are: the
         box bounds classify the rows up to their first proven collision, pybullet decides the
-        rows before it that they leave open, in order."""
+        rows before it that they leave open, in order. ``margin`` (m): kept from the world
+        objects beyond the padding (``motion_valid``)."""
         self._sync()
         Q = np.asarray(Q, float).reshape(-1, self.n)
         if self._boxes is None:
-            return next((k for k, q in enumerate(Q) if not self.is_valid(q)), None)
-        status = self._boxes.classify(Q, stop_at_hit=True)
+            return next((k for k, q in enumerate(Q) if self._collisions(q, True, margin)), None)
+        status = self._boxes.classify(Q, stop_at_hit=True, margin=margin)
         self.checks += len(status) - int(np.count_nonzero(status == UNKNOWN))
         for k in np.nonzero(status != FREE)[0]:
-            if status[k] == HIT or not self.is_valid(Q[k]):
+            if status[k] == HIT or self._collisions(Q[k], True, margin):
                 return int(k)
         return None
 
@@ -462,12 +468,17 @@ class CollisionChecker:
         return None
 
     def motion_valid(self, q_a, q_b, max_step=None):
-        """True when the states along q_a → q_b (q_b included, q_a not) spaced as in
-        ``check_motion`` are all valid: one ``first_invalid`` call, for the planner's motion checks."""
+        """True when every state of the line q_a → q_b keeps the padding from the world objects
+        (and q_b, as ``check_motion``, is valid): the states spaced as in ``check_motion``, h of
+        robot motion apart, keep the padding + h/2 — any state between two of them is within h/2
+        of one (the ``displacement_bound``). The planner's motion checks, so that certification
+        (other states of the same line) finds no world collision between them (issue 19): only
+        within h/2 of q_a or q_b, which keep the bare padding, can a state come closer."""
         q_a, q_b = np.asarray(q_a, float), np.asarray(q_b, float)
-        steps = max(1, int(math.ceil(self.displacement_bound(q_b - q_a) / (max_step or self.max_step))))
-        f = np.arange(1, steps + 1) / steps
-        return self.first_invalid(q_a + f[:, None] * (q_b - q_a)) is None
+        bound = self.displacement_bound(q_b - q_a)
+        steps = max(1, int(math.ceil(bound / (max_step or self.max_step))))
+        Q = q_a + (np.arange(1, steps + 1) / steps)[:, None] * (q_b - q_a)
+        return self.first_invalid(Q[:-1], 0.5 * bound / steps) is None and self.first_invalid(Q[-1:]) is None
 
     def describe(self, q):
         """'a – b, c – d' for the colliding pairs at q ('' when free)."""

@@ -44,11 +44,14 @@ at fraction f because of a jump / collision / singularity / no IK at a named pos
 
 The returned trajectory is **certified**: sampled where the controller will really go (the cubics
 between its points, blends included) with at most 5 mm of motion of any robot point between two
-checked states. A blend that collides is narrowed (at last the corner is passed at rest); a
-straight segment that collides between the planner's own checks (OMPL's discrete motion
-validation cuts corners of obstacles: it happened in about half the plans around a box) is
-re-planned locally with RRTConnect at the resolution where OMPL's checks are as fine as the
-certification's (``certified_resolution``) and spliced in (``repairs``).
+checked states. The planner's motion checks (``CollisionChecker.motion_valid``) keep the padding
+plus half their spacing at their states, so no state between them — those certification samples
+on the same straight segment — comes closer than the padding (issue 19: at the bare padding a
+segment the simplifier pulled tight against a box passed them and failed certification). A
+blend that collides is narrowed (at last the corner is passed at rest); a straight segment that
+still collides (a self pair, or within half a step of a waypoint) is re-planned locally with
+RRTConnect at the resolution where OMPL's checks are as fine as the certification's
+(``certified_resolution``) and spliced in (``repairs``).
 """
 import math
 import time
