@@ -2,8 +2,9 @@
 
 OMPL 2 Python bindings (PyPI ``ompl``): a ``RealVectorStateSpace`` over the joint limits, the
 ``CollisionChecker`` as a plain Python validity checker, and the path-length objective. Motions
-are checked by ``motion_valid`` when the caller gives one (``Planner`` does: every state ≤ 5 mm
-of robot motion apart, in one batched call, collision.py), else by OMPL's discrete motion
+are checked by ``motion_valid`` when the caller gives one (``Planner`` does: states ≤ 5 mm of
+robot motion apart keeping the padding plus half that spacing, in one batched call,
+collision.py), else by OMPL's discrete motion
 validator at ``resolution`` × the space's maximum extent (MoveIt's
 ``longest_valid_segment_fraction``, 0.005 as the Setup Assistant writes it).
 
