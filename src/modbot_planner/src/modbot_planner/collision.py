@@ -39,7 +39,9 @@ than Σ rᵢ|Δqᵢ|, rᵢ the largest distance from joint i's origin to geometr
 from the chain's fixed lengths, valid for every q). ``check_motion`` checks states at most
 ``max_step`` (5 mm) apart in that bound — finer, and with a stated guarantee, than the planner's
 own ``longest_valid_segment_fraction`` (see planning.py), which the planner's results are
-certified against. ``motion_valid`` checks the same states (at the step asked for) in one batch.
+certified against. ``motion_valid`` checks the same states (at the step asked for) in one batch,
+with the padding grown by half their spacing in between, so that no state between them comes
+closer to a world object than the padding (the planner's motion checks; issue 19).
 """
 import math
 import os
