@@ -4,6 +4,7 @@ import pybullet
 import pytest
 
 from modbot_description.acm import _Scene
+import box_reference
 from modbot_planner.boxes import FREE, HIT, UNKNOWN
 from modbot_planner.collision import CollisionChecker
 from modbot_planner.errors import PlanningError
@@ -186,6 +187,32 @@ def test_box_bounds_never_contradict_pybullet(robot, request):
     assert np.array_equal(checker.valid_batch(Q), exact)
 
 
+@pytest.mark.parametrize("robot", ["p3", "p6"])
+def test_compiled_box_bounds_classify_like_the_numpy_reference(robot, request):
+    """The kernel (modbot_planner._boxes) gives box_reference's verdict on every state, with the
+    fingers open and closed; motion checks' stop_at_hit ends exactly at the first HIT."""
+    planner = request.getfixturevalue(robot)
+    _mixed_scene(planner)
+    checker = planner.checker
+    Q = np.concatenate([random_states(planner.model, 4000, 11) * 2, random_states(planner.model, 4000, 12) * 0.5])
+    try:
+        for servo in (planner.gripper.servo_open, planner.gripper.servo_closed):
+            planner.hold_gripper(servo)
+            checker._sync()
+            status = checker._boxes.classify(Q)
+            assert np.array_equal(status, box_reference.classify(checker._boxes, Q))
+            assert min(np.count_nonzero(status == v) for v in (FREE, HIT, UNKNOWN)) > 50
+            first = int(np.argmax(status == HIT))
+            assert np.array_equal(checker._boxes.classify(Q, stop_at_hit=True), status[:first + 1])
+        wider = checker._boxes.classify(Q, margin=0.02)                # motion checks' margin: a wider padding
+        checker._boxes.set_world(planner.scene.world.values(), checker.padding + 0.02)
+        assert np.array_equal(wider, box_reference.classify(checker._boxes, Q))
+        assert np.count_nonzero(wider == FREE) < np.count_nonzero(checker._boxes.classify(Q, margin=-0.02) == FREE)
+    finally:
+        checker._boxes.set_world(planner.scene.world.values(), checker.padding)
+        planner.hold_gripper(planner.gripper.servo_open)
+
+
 def test_box_bounds_follow_held_fingers_and_leave_attached_objects_to_pybullet(p6):
     checker = p6.checker
     p6.hold_gripper(p6.gripper.servo_closed)
@@ -200,7 +227,9 @@ def test_box_bounds_follow_held_fingers_and_leave_attached_objects_to_pybullet(p
     assert np.array_equal(checker.valid_batch(Q), [checker.is_valid(q) for q in Q])
 
 
-def test_motion_valid_agrees_with_check_motion(p3):
+def test_motion_valid_passes_only_lines_that_check_motion_finds_free(p3):
+    """motion_valid is check_motion's test with the padding kept by a margin between the states:
+    what it passes is free at 5 mm and at 1 mm, what check_motion blocks it refuses."""
     p3.scene.add_box("box", *BOX)
     rng = np.random.default_rng(9)
     free = blocked = 0
@@ -208,7 +237,10 @@ def test_motion_valid_agrees_with_check_motion(p3):
         a, b = rng.uniform(-1.5, 1.5, (2, 3))
         if not (p3.checker.is_valid(a) and p3.checker.is_valid(b)):
             continue
-        ok = p3.checker.check_motion(a, b) is None
-        assert p3.checker.motion_valid(a, b) == ok
-        free, blocked = free + ok, blocked + (not ok)
+        ok = p3.checker.motion_valid(a, b)
+        if ok:
+            assert p3.checker.check_motion(a, b) is None and p3.checker.check_motion(a, b, max_step=0.001) is None
+        else:
+            blocked += p3.checker.check_motion(a, b) is not None
+        free += ok
     assert free and blocked

@@ -25,19 +25,23 @@ padding) the robot's broadphase boxes overlap (``getOverlappingObjects``, ~1 µs
 ``getClosestPoints`` (~10 µs); world bodies are masked out of the broadphase pairs, and the
 contact breaking threshold is 1 mm: about 88 µs a state on arm_6dof.
 
-**Many states at once** (``valid_batch``, ``motion_valid``, ``check_motion``): the box bounds of
-boxes.py, built from the same URDF, ACM pairs, padding and touch links, decide every state they
-can prove free or in collision for all states in one numpy pass, and pybullet checks the few
-(about 3 % of random states) they leave undecided: the answers are ``is_valid``'s, several times
+**Many states at once** (``valid_batch``, ``first_invalid``, ``motion_valid``, ``check_motion``,
+and ``certify`` in planner.py): the box bounds of boxes.py (a compiled kernel), built from the
+same URDF, ACM pairs, padding and touch links, decide every state they can prove free or in
+collision, and pybullet checks the few (about 3 % of random states) they leave undecided. The
+bounds are conservative — FREE only when every pair's lower distance bound clears its threshold,
+HIT only when an upper bound fails it — so the answers are exactly ``is_valid``'s, many times
 cheaper (bench/planning_bench.py; docs/RESULTS.md). With attached objects the bounds are off and
-pybullet checks every state. ``certify`` (planner.py) uses ``is_valid``: pybullet alone.
+pybullet checks every state.
 
 Motion checks bound how far any point of the robot can move: a joint step Δq moves no point more
 than Σ rᵢ|Δqᵢ|, rᵢ the largest distance from joint i's origin to geometry beyond it (``radii``,
 from the chain's fixed lengths, valid for every q). ``check_motion`` checks states at most
 ``max_step`` (5 mm) apart in that bound — finer, and with a stated guarantee, than the planner's
 own ``longest_valid_segment_fraction`` (see planning.py), which the planner's results are
-certified against. ``motion_valid`` checks the same states (at the step asked for) in one batch.
+certified against. ``motion_valid`` checks the same states (at the step asked for) in one batch,
+with the padding grown by half their spacing in between, so that no state between them comes
+closer to a world object than the padding (the planner's motion checks; issue 19).
 """
 import math
 import os
@@ -189,14 +193,14 @@ class CollisionChecker:
         self._synced = self.scene.version
 
     def _query_box(self, body, obj):
-        """The box the robot must overlap (broadphase AABBs) to come within padding of obj; None: always check."""
-        grow = self.padding + 0.001
+        """The object's box (lo, hi), which the robot's broadphase AABBs must overlap, grown by the
+        padding, to come within the padding of it; None: always check."""
         if isinstance(obj.shape, Plane):
             if not np.allclose(obj.pose[:3, :3], np.eye(3)):
                 return None
-            return [-1e6, -1e6, -1e6], [1e6, 1e6, float(obj.pose[2, 3]) + grow]
+            return np.array([-1e6, -1e6, -1e6]), np.array([1e6, 1e6, float(obj.pose[2, 3])])
         lo, hi = pybullet.getAABB(body, -1, physicsClientId=self._client)
-        return [x - grow for x in lo], [x + grow for x in hi]
+        return np.array(lo), np.array(hi)
 
     def _add_body(self, obj):
         c = self._client
@@ -338,11 +342,14 @@ class CollisionChecker:
             raise PlanningError(f"a state needs {self.n} joint values ({', '.join(self.joint_names)}), got {len(q)}")
         pybullet.resetJointStatesMultiDof(self._body, self._arm, [[float(v)] for v in q], physicsClientId=self._client)
 
-    def _collisions(self, q, first):
+    def _collisions(self, q, first, margin=0.0):
+        """The colliding pairs at q (the first only with ``first``); ``margin`` (m): kept from the
+        world objects beyond the padding."""
         self._sync()
         self.checks += 1
         self._set(q)
         c, body, names, tol = self._client, self._body, self._names, -self.tolerance
+        padding = self.padding + margin
         hits = []
         pybullet.performCollisionDetection(physicsClientId=c)
         for p in pybullet.getContactPoints(body, body, physicsClientId=c):
@@ -350,15 +357,17 @@ class CollisionChecker:
                 hits.append(Contact(names[p[3]], names[p[4]], p[8]))
                 if first:
                     return hits
+        grow = padding + 0.001
         for wbody, obj, box in self._nearby:
             if box is not None:              # broadphase first: ~1 µs, where getClosestPoints takes ~10
-                near = pybullet.getOverlappingObjects(box[0], box[1], physicsClientId=c)
+                near = pybullet.getOverlappingObjects((box[0] - grow).tolist(), (box[1] + grow).tolist(),
+                                                      physicsClientId=c)
                 if not near or all(b != body for b, _ in near):
                     continue
             touch = obj.touch_links
-            for p in pybullet.getClosestPoints(body, wbody, self.padding, physicsClientId=c):
+            for p in pybullet.getClosestPoints(body, wbody, padding, physicsClientId=c):
                 link = p[3]
-                limit = tol if link in self._attached_links else self.padding
+                limit = tol if link in self._attached_links else padding
                 if p[8] < limit and names[link] not in touch:
                     hits.append(Contact(names[link], obj.name, p[8]))
                     if first:
@@ -382,6 +391,22 @@ class CollisionChecker:
             valid[k] = self.is_valid(Q[k])
         self.checks += len(Q) - int(np.count_nonzero(status == UNKNOWN))
         return valid
+
+    def first_invalid(self, Q, margin=0.0):
+        """The index of the first row of Q (N × n) that is not ``is_valid``, None if all are: the
+        box bounds classify the rows up to their first proven collision, pybullet decides the
+        rows before it that they leave open, in order. ``margin`` (m): kept from the world
+        objects beyond the padding (``motion_valid``)."""
+        self._sync()
+        Q = np.asarray(Q, float).reshape(-1, self.n)
+        if self._boxes is None:
+            return next((k for k, q in enumerate(Q) if self._collisions(q, True, margin)), None)
+        status = self._boxes.classify(Q, stop_at_hit=True, margin=margin)
+        self.checks += len(status) - int(np.count_nonzero(status == UNKNOWN))
+        for k in np.nonzero(status != FREE)[0]:
+            if status[k] == HIT or self._collisions(Q[k], True, margin):
+                return int(k)
+        return None
 
     def contacts(self, q):
         """Every colliding pair at q (one Contact per pair, the deepest point), deepest first."""
@@ -439,25 +464,23 @@ class CollisionChecker:
         for k0 in range(0 if include_start else 1, steps + 1, MOTION_BATCH):
             f = np.arange(k0, min(k0 + MOTION_BATCH, steps + 1)) / steps
             Q = q_a + f[:, None] * (q_b - q_a)
-            bad = np.nonzero(~self.valid_batch(Q))[0]
-            if len(bad):
-                k = bad[0]
+            k = self.first_invalid(Q)
+            if k is not None:
                 return MotionCollision(float(f[k]), Q[k], tuple(self.contacts(Q[k])))
         return None
 
     def motion_valid(self, q_a, q_b, max_step=None):
-        """True when the states along q_a → q_b (q_b included, q_a not) spaced as in
-        ``check_motion`` are all valid: one ``valid_batch`` call, for the planner's motion checks."""
+        """True when every state of the line q_a → q_b keeps the padding from the world objects
+        (and q_b, as ``check_motion``, is valid): the states spaced as in ``check_motion``, h of
+        robot motion apart, keep the padding + h/2 — any state between two of them is within h/2
+        of one (the ``displacement_bound``). The planner's motion checks, so that certification
+        (other states of the same line) finds no world collision between them (issue 19): only
+        within h/2 of q_a or q_b, which keep the bare padding, can a state come closer."""
         q_a, q_b = np.asarray(q_a, float), np.asarray(q_b, float)
-        steps = max(1, int(math.ceil(self.displacement_bound(q_b - q_a) / (max_step or self.max_step))))
-        f = np.arange(1, steps + 1) / steps
-        Q = q_a + f[:, None] * (q_b - q_a)
-        self._sync()
-        if self._boxes is None:
-            return all(self.is_valid(q) for q in Q)
-        status = self._boxes.classify(Q)
-        self.checks += len(Q) - int(np.count_nonzero(status == UNKNOWN))
-        return not (status == HIT).any() and all(self.is_valid(q) for q in Q[status == UNKNOWN])
+        bound = self.displacement_bound(q_b - q_a)
+        steps = max(1, int(math.ceil(bound / (max_step or self.max_step))))
+        Q = q_a + (np.arange(1, steps + 1) / steps)[:, None] * (q_b - q_a)
+        return self.first_invalid(Q[:-1], 0.5 * bound / steps) is None and self.first_invalid(Q[-1:]) is None
 
     def describe(self, q):
         """'a – b, c – d' for the colliding pairs at q ('' when free)."""

@@ -44,11 +44,14 @@ at fraction f because of a jump / collision / singularity / no IK at a named pos
 
 The returned trajectory is **certified**: sampled where the controller will really go (the cubics
 between its points, blends included) with at most 5 mm of motion of any robot point between two
-checked states. A blend that collides is narrowed (at last the corner is passed at rest); a
-straight segment that collides between the planner's own checks (OMPL's discrete motion
-validation cuts corners of obstacles: it happened in about half the plans around a box) is
-re-planned locally with RRTConnect at the resolution where OMPL's checks are as fine as the
-certification's (``certified_resolution``) and spliced in (``repairs``).
+checked states. The planner's motion checks (``CollisionChecker.motion_valid``) keep the padding
+plus half their spacing at their states, so no state between them — those certification samples
+on the same straight segment — comes closer than the padding (issue 19: at the bare padding a
+segment the simplifier pulled tight against a box passed them and failed certification). A
+blend that collides is narrowed (at last the corner is passed at rest); a straight segment that
+still collides (a self pair, or within half a step of a waypoint) is re-planned locally with
+RRTConnect at the resolution where OMPL's checks are as fine as the certification's
+(``certified_resolution``) and spliced in (``repairs``).
 """
 import math
 import time
@@ -492,6 +495,8 @@ class Planner:
     def certify(self, trajectory, max_step=None, checker=None):
         """The first collision of the motion the controller executes (the cubics between the
         points, sampled ≤ ``max_step`` of robot motion apart): (interval, MotionCollision) or None.
+        Exact: the samples go through ``first_invalid``, where a state the conservative box bounds
+        call free is provably free and pybullet decides every state they leave open.
         ``checker``: another CollisionChecker of this robot (e.g. without padding), default ours."""
         checker = checker or self.checker
         pts = trajectory.points
@@ -504,11 +509,16 @@ class Planner:
         T = np.diff(t)
         if not checker.is_valid(q[0]):
             return 0, MotionCollision(0.0, q[0], tuple(checker.contacts(q[0])))
+        samples, where = [], []                  # every interval's states, checked in one batch
         for k in range(len(T)):
             m = max(1, int(math.ceil(float(radii @ v_ext[k]) * T[k] / step)))
             tau = (np.arange(1, m + 1) / m * T[k])[:, None]
             _, _, c2, c3 = cubic(q[k], q[k + 1], qd[k], qd[k + 1], T[k])     # the controller's cubic
-            for j, x in enumerate(q[k] + qd[k] * tau + c2 * tau ** 2 + c3 * tau ** 3):
-                if not checker.is_valid(x):
-                    return k, MotionCollision(float((t[k] + tau[j, 0]) / t[-1]), x, tuple(checker.contacts(x)))
-        return None
+            samples.append(q[k] + qd[k] * tau + c2 * tau ** 2 + c3 * tau ** 3)
+            where += [(k, t[k] + tau[j, 0]) for j in range(m)]
+        bad = checker.first_invalid(np.concatenate(samples))
+        if bad is None:
+            return None
+        k, at = where[bad]
+        x = np.concatenate(samples)[bad]
+        return k, MotionCollision(float(at / t[-1]), x, tuple(checker.contacts(x)))
