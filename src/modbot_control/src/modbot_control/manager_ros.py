@@ -7,13 +7,15 @@ switch_controller, reload_controller_libraries (refused while controllers are lo
 ``ros_adapter`` attribute. With a simulated hardware (one that has ``advance`` and ``sim_time``)
 the loop advances physics by exactly one period per cycle and publishes /clock every
 ``clock_every`` cycles of simulated time (at its multiples, the time at the start of the cycle; a
-rospy publish costs a write per subscriber, and every node with /use_sim_time is one); the pace against wall time is
+publish costs a write per subscriber, and every node with /use_sim_time is one: the loop writes
+/clock to their sockets itself, with no queue thread per subscriber); the pace against wall time is
 ``real_time_factor`` (0 = as fast as possible). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
 second. With hardware that reports faults, ``/controller_manager/enable`` (std_srvs/Trigger) re-enables it
 after a fault: the loop does it between two cycles (`ControllerManager.enable`), and says how it went.
 """
 import importlib
 import time as _time
+import warnings
 
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -39,6 +41,17 @@ def ros_params(name):
     return rospy.get_param(key) if rospy.has_param(key) else None
 
 
+def _synchronous_publisher(topic, data_class):
+    """A publisher whose ``publish`` writes to every subscriber's socket in the caller's thread
+    (rospy's ``queue_size=None``): no queue and no thread per subscriber to wake, and to hand the
+    GIL to, for each message (rospy's queued publish also yields with ``time.sleep(0)``). For small
+    messages only: a subscriber that stops reading blocks the caller once its socket buffer is full
+    (for /clock's 12-byte messages at 100 Hz, after tens of minutes)."""
+    with warnings.catch_warnings():         # rospy warns of queue_size=None (it wants it explicit)
+        warnings.simplefilter("ignore", SyntaxWarning)
+        return rospy.Publisher(topic, data_class, queue_size=None)
+
+
 class ControllerManagerRos:
     def __init__(self, manager, ns="/controller_manager", real_time_factor=1.0, clock_every=1):
         self.m, self.ns = manager, ns
@@ -47,7 +60,7 @@ class ControllerManagerRos:
         self.simulated = hasattr(manager.hw, "advance") and hasattr(manager.hw, "sim_time")
         self.adapters = {}
         manager.log = rospy.logerr
-        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=1) if self.simulated else None
+        self.clock_pub = _synchronous_publisher("/clock", Clock) if self.simulated else None
         self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
         self.faulty = hasattr(manager.hw, "pop_faults")       # hardware that reports faults (the servo bus)
         if self.faulty:
