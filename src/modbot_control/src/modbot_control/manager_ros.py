@@ -9,7 +9,9 @@ the loop advances physics by exactly one period per cycle and publishes /clock e
 ``clock_every`` cycles of simulated time (at its multiples, the time at the start of the cycle; a
 publish costs a write per subscriber, and every node with /use_sim_time is one: the loop writes
 /clock to their sockets itself, with no queue thread per subscriber); the pace against wall time is
-``real_time_factor`` (0 = as fast as possible). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
+``real_time_factor`` (0 = as fast as possible), kept at each /clock: the loop sleeps only before a
+cycle that publishes it (no other node sees the simulated time in between, and a sleep per cycle
+cost more than a tenth of the node's CPU). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
 second. With hardware that reports faults, ``/controller_manager/enable`` (std_srvs/Trigger) re-enables it
 after a fault: the loop does it between two cycles (`ControllerManager.enable`), and says how it went.
 """
@@ -169,11 +171,11 @@ class ControllerManagerRos:
                 if self.faulty:
                     self._publish_diagnostics()
                 next_stats = now + 1.0
-            if self.simulated and self.real_time_factor <= 0:
-                continue
             if called:                          # enable & co. took their time: no catching up
                 wall_start, ticks = _time.monotonic(), 0
                 continue
+            if self.simulated and (self.real_time_factor <= 0 or round(self.m.hw.sim_time / period) % self.clock_every):
+                continue                        # paced only before a /clock cycle: no node sees the time between
             target = wall_start + ticks * period / (self.real_time_factor if self.simulated else 1.0)
             delay = target - _time.monotonic()
             if delay > 0:

@@ -43,7 +43,8 @@ class ComputedTorqueController(JointTrajectoryController):
         ki, i_clamp = self._per_joint("ki", 0.0), self._per_joint("i_clamp", self.kp * 0.05)
         if np.any(ki < 0) or np.any(i_clamp < 0):
             raise ControlError(f"controller '{self.name}': ki and i_clamp must not be negative")
-        self.pids = [Pid(0.0, i=ki[k], i_clamp=i_clamp[k], antiwindup=True) for k in range(len(self.joints))]
+        self.pids = [Pid(0.0, i=ki[k], i_clamp=i_clamp[k], antiwindup=True)      # none without ki:
+                     for k in range(len(self.joints))] if np.any(ki > 0) else []   # eq. 5.23 alone
         armature = getattr(self.hw, "armature", {}) or {}
         self.armature = np.array([float(armature.get(j, 0.0)) for j in self.joints])
 
@@ -62,6 +63,6 @@ class ComputedTorqueController(JointTrajectoryController):
 
     def command(self, desired, actual, period):
         e, ed = desired.position - actual.position, desired.velocity - actual.velocity
-        integral = np.array([pid.compute(e[k], 0.0, period) for k, pid in enumerate(self.pids)])
+        integral = np.array([pid.compute(e[k], 0.0, period) for k, pid in enumerate(self.pids)]) if self.pids else 0.0
         a = desired.acceleration + self.kp * e + self.kd * ed + integral
         return self.model.rnea(actual.position, actual.velocity, a) + self.armature * a

@@ -97,7 +97,8 @@ class JointTrajectoryControllerRos:
             last = self.c.last
             now = _time.monotonic()
             if last is not None and self.c.state_publish_rate > 0 and now >= next_state:
-                self.state_pub.publish(self._state_msg(JointTrajectoryControllerState, last))
+                if self.state_pub.get_num_connections():        # a message only for someone to read
+                    self.state_pub.publish(self._state_msg(JointTrajectoryControllerState, last))
                 next_state = now + 1.0 / self.c.state_publish_rate
             with self._lock:
                 handles = list(self._handles)
