@@ -67,7 +67,8 @@ def in_process(config_name, n):
     print(f"loop bench: {config_name} ({len(config.joint_names)} joints), computed torque controller + physics, "
           f"{n} cycles in this process, load {load()}")
     print(f"  cycle incl. physics, CPU time:  median {np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms "
-          f"(goal p99 <= 0.3 ms: {'met' if np.percentile(c, 99) <= 0.3 else 'MISSED'})")
+          f"(goal p99 <= 0.3 ms: {'met' if np.percentile(c, 99) <= 0.3 else 'MISSED'}), mean {np.mean(c):.3f} ms "
+          f"(= {100 * np.mean(c) / (dt * 1e3):.1f} % of a core at real time: the live node's floor)")
     print(f"  cycle incl. physics, wall time: median {np.median(w):.3f} ms, p99 {np.percentile(w, 99):.3f} ms "
           f"(physics alone: median {np.median(p):.3f} ms)")
 

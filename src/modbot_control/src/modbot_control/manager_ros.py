@@ -10,8 +10,9 @@ the loop advances physics by exactly one period per cycle and publishes /clock e
 publish costs a write per subscriber, and every node with /use_sim_time is one: the loop writes
 /clock to their sockets itself, with no queue thread per subscriber); the pace against wall time is
 ``real_time_factor`` (0 = as fast as possible), kept at each /clock: the loop sleeps only before a
-cycle that publishes it (no other node sees the simulated time in between, and a sleep per cycle
-cost more than a tenth of the node's CPU). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
+cycle that publishes it (no other node sees the simulated time in between; a sleep and its
+wake-up cost about 25 µs of CPU at load 20). This node's own ROS time is set by the loop as it
+publishes (it does not subscribe to its own /clock). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
 second. With hardware that reports faults, ``/controller_manager/enable`` (std_srvs/Trigger) re-enables it
 after a fault: the loop does it between two cycles (`ControllerManager.enable`), and says how it went.
 """
@@ -54,6 +55,19 @@ def _synchronous_publisher(topic, data_class):
         return rospy.Publisher(topic, data_class, queue_size=None)
 
 
+def _unsubscribe_own_clock():
+    """Stop this node's subscription to /clock, which rospy makes for every node on /use_sim_time
+    (a socket write per message and a reader thread to wake), when this node is the clock: the
+    loop then sets the node's ROS time itself as it publishes. False if the node is not on
+    simulated time (no such subscription)."""
+    from rospy.impl import simtime
+    subscriber = getattr(simtime, "_clock_sub", None)
+    if subscriber is None:
+        return False
+    subscriber.unregister()
+    return True
+
+
 class ControllerManagerRos:
     def __init__(self, manager, ns="/controller_manager", real_time_factor=1.0, clock_every=1):
         self.m, self.ns = manager, ns
@@ -63,6 +77,7 @@ class ControllerManagerRos:
         self.adapters = {}
         manager.log = rospy.logerr
         self.clock_pub = _synchronous_publisher("/clock", Clock) if self.simulated else None
+        self.own_clock = self.simulated and _unsubscribe_own_clock()
         self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
         self.faulty = hasattr(manager.hw, "pop_faults")       # hardware that reports faults (the servo bus)
         if self.faulty:
@@ -155,7 +170,10 @@ class ControllerManagerRos:
         while not rospy.is_shutdown():
             t = self.m.hw.sim_time if self.simulated else rospy.get_time()
             if self.simulated and round(t / period) % self.clock_every == 0:
-                self.clock_pub.publish(Clock(clock=rospy.Time.from_sec(t)))
+                stamp = rospy.Time.from_sec(t)
+                self.clock_pub.publish(Clock(clock=stamp))
+                if self.own_clock:
+                    rospy.rostime._set_rostime(stamp)       # what rospy's /clock callback does
             started = _time.perf_counter()
             called = self.m.cycle(t, period)
             if self.simulated:
