@@ -64,6 +64,7 @@ Not thread-safe: only the control loop's thread calls it (``sim_ros`` queues the
 import math
 import os
 import tempfile
+from operator import itemgetter
 
 import numpy as np
 import pybullet
@@ -243,7 +244,8 @@ class SimHW(RobotHW):
         self._torque_constant = params.torque_constant
         self._commands = [None] * len(names)
         self._servo_torque = np.zeros(len(names))
-        self._arm_block = np.ix_(self._arm_dof, self._arm_dof)
+        pick = itemgetter(*self._arm_dof)           # a DOF-ordered sequence's arm entries, as a tuple
+        self._pick_arm = pick if len(names) > 1 else lambda seq: (pick(seq),)
         self._armature_matrix = np.diag(self._armature)
         self._zero_dofs = [0.0] * len(self._dofs)
 
@@ -345,10 +347,10 @@ class SimHW(RobotHW):
         tau_s = self._servo_torque
         for k, (servo, command, d) in enumerate(zip(self._servos, self._commands, self._arm_dof)):
             tau_s[k] = servo.torque(0.0 if command is None else command, q[d], qd[d], self.dt)
-        arm = self._arm_dof
-        M = np.array(self._call(pybullet.calculateMassMatrix, self.body, q))[self._arm_block]
-        h = np.array(self._call(pybullet.calculateInverseDynamics, self.body, q, qd, self._zero_dofs))[arm]
-        tau = tau_s - self._damping * np.array(qd)[arm]
+        pick = self._pick_arm           # the arm block before any array: 36 of M's 144 numbers converted
+        M = np.array(list(map(pick, pick(self._call(pybullet.calculateMassMatrix, self.body, q)))))
+        h = np.array(pick(self._call(pybullet.calculateInverseDynamics, self.body, q, qd, self._zero_dofs)))
+        tau = tau_s - self._damping * np.array(pick(qd))
         qdd = np.linalg.solve(M + self._armature_matrix, tau - h)
         self._call(pybullet.setJointMotorControlArray, self.body, self._arm_index, pybullet.TORQUE_CONTROL,
                    forces=(tau - self._armature * qdd).tolist())
