@@ -7,13 +7,18 @@ switch_controller, reload_controller_libraries (refused while controllers are lo
 ``ros_adapter`` attribute. With a simulated hardware (one that has ``advance`` and ``sim_time``)
 the loop advances physics by exactly one period per cycle and publishes /clock every
 ``clock_every`` cycles of simulated time (at its multiples, the time at the start of the cycle; a
-rospy publish costs a write per subscriber, and every node with /use_sim_time is one); the pace against wall time is
-``real_time_factor`` (0 = as fast as possible). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
+publish costs a write per subscriber, and every node with /use_sim_time is one: the loop writes
+/clock to their sockets itself, with no queue thread per subscriber); the pace against wall time is
+``real_time_factor`` (0 = as fast as possible), kept at each /clock: the loop sleeps only before a
+cycle that publishes it (no other node sees the simulated time in between; a sleep and its
+wake-up cost about 25 µs of CPU at load 20). This node's own ROS time is set by the loop as it
+publishes (it does not subscribe to its own /clock). On real hardware it runs at the rate on wall time. Loop statistics go to ``/controller_manager/statistics`` (diagnostic_msgs) once a
 second. With hardware that reports faults, ``/controller_manager/enable`` (std_srvs/Trigger) re-enables it
 after a fault: the loop does it between two cycles (`ControllerManager.enable`), and says how it went.
 """
 import importlib
 import time as _time
+import warnings
 
 import rospy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -39,6 +44,30 @@ def ros_params(name):
     return rospy.get_param(key) if rospy.has_param(key) else None
 
 
+def _synchronous_publisher(topic, data_class):
+    """A publisher whose ``publish`` writes to every subscriber's socket in the caller's thread
+    (rospy's ``queue_size=None``): no queue and no thread per subscriber to wake, and to hand the
+    GIL to, for each message (rospy's queued publish also yields with ``time.sleep(0)``). For small
+    messages only: a subscriber that stops reading blocks the caller once its socket buffer is full
+    (for /clock's 12-byte messages at 100 Hz, after tens of minutes)."""
+    with warnings.catch_warnings():         # rospy warns of queue_size=None (it wants it explicit)
+        warnings.simplefilter("ignore", SyntaxWarning)
+        return rospy.Publisher(topic, data_class, queue_size=None)
+
+
+def _unsubscribe_own_clock():
+    """Stop this node's subscription to /clock, which rospy makes for every node on /use_sim_time
+    (a socket write per message and a reader thread to wake), when this node is the clock: the
+    loop then sets the node's ROS time itself as it publishes. False if the node is not on
+    simulated time (no such subscription)."""
+    from rospy.impl import simtime
+    subscriber = getattr(simtime, "_clock_sub", None)
+    if subscriber is None:
+        return False
+    subscriber.unregister()
+    return True
+
+
 class ControllerManagerRos:
     def __init__(self, manager, ns="/controller_manager", real_time_factor=1.0, clock_every=1):
         self.m, self.ns = manager, ns
@@ -47,7 +76,8 @@ class ControllerManagerRos:
         self.simulated = hasattr(manager.hw, "advance") and hasattr(manager.hw, "sim_time")
         self.adapters = {}
         manager.log = rospy.logerr
-        self.clock_pub = rospy.Publisher("/clock", Clock, queue_size=1) if self.simulated else None
+        self.clock_pub = _synchronous_publisher("/clock", Clock) if self.simulated else None
+        self.own_clock = self.simulated and _unsubscribe_own_clock()
         self.stats_pub = rospy.Publisher(f"{ns}/statistics", DiagnosticArray, queue_size=1)
         self.faulty = hasattr(manager.hw, "pop_faults")       # hardware that reports faults (the servo bus)
         if self.faulty:
@@ -140,7 +170,10 @@ class ControllerManagerRos:
         while not rospy.is_shutdown():
             t = self.m.hw.sim_time if self.simulated else rospy.get_time()
             if self.simulated and round(t / period) % self.clock_every == 0:
-                self.clock_pub.publish(Clock(clock=rospy.Time.from_sec(t)))
+                stamp = rospy.Time.from_sec(t)
+                self.clock_pub.publish(Clock(clock=stamp))
+                if self.own_clock:
+                    rospy.rostime._set_rostime(stamp)       # what rospy's /clock callback does
             started = _time.perf_counter()
             called = self.m.cycle(t, period)
             if self.simulated:
@@ -156,11 +189,11 @@ class ControllerManagerRos:
                 if self.faulty:
                     self._publish_diagnostics()
                 next_stats = now + 1.0
-            if self.simulated and self.real_time_factor <= 0:
-                continue
             if called:                          # enable & co. took their time: no catching up
                 wall_start, ticks = _time.monotonic(), 0
                 continue
+            if self.simulated and (self.real_time_factor <= 0 or round(self.m.hw.sim_time / period) % self.clock_every):
+                continue                        # paced only before a /clock cycle: no node sees the time between
             target = wall_start + ticks * period / (self.real_time_factor if self.simulated else 1.0)
             delay = target - _time.monotonic()
             if delay > 0:
