@@ -11,6 +11,8 @@ find_package(catkin REQUIRED COMPONENTS
 add_message_files(
   FILES
   MotionGoal.msg
+  GripperServoCommand.msg
+  GripperServoState.msg
 )
 
 add_service_files(

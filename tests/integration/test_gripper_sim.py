@@ -5,7 +5,7 @@ for joint_state_controller, arm_controller and gripper_controller, and ``gripper
 _driver:=sim``. The client (``gripper_sim_client.py``, a subprocess) spawns a box on a pedestal
 with /sim/spawn, grips it through /gripper/gripper_action and carries it with
 /arm_controller/follow_joint_trajectory. The box is held by friction alone: when the fingers open,
-it falls. The driver's firmware rules (`SimServo`) are also checked on their own, without a master.
+it falls. The firmware rules of gripper_controller (`SimServo`) are also checked on their own, without a master.
 """
 import doctest
 import json
@@ -16,9 +16,9 @@ import sys
 import pytest
 
 from graph_tools import REPO, stop
-from modbot_gripper import sim_driver_ros
+from modbot_control.controllers import gripper_servo
 from modbot_description.fourbar import FINGER_JOINTS
-from modbot_gripper.sim_driver_ros import SimServo
+from modbot_control.controllers.gripper_servo import SimServo
 
 CONTROLLERS = os.path.join(REPO, "src", "modbot_control", "config", "thesis_3dof_controllers.yaml")
 CLIENT = os.path.join(os.path.dirname(__file__), "gripper_sim_client.py")
@@ -80,9 +80,9 @@ def test_a_box_is_picked_up_and_carried_20_cm_without_dropping_it(sim):
     assert {"joint1", "joint2", "joint3"} | fingers <= set(order) and len(set(order)) == len(order), order
 
 
-# the simulated driver's firmware rules, without a master
-def test_the_sim_driver_docstring_examples_hold():
-    assert doctest.testmod(sim_driver_ros).failed == 0
+# the simulated gripper's firmware rules, without a master
+def test_the_sim_firmware_docstring_examples_hold():
+    assert doctest.testmod(gripper_servo).failed == 0
 
 
 def closing_servo():
@@ -140,6 +140,7 @@ def test_without_a_simulation_the_sim_server_exits_2_with_one_line(ros_master):
                        env=ros_master, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     lines = [line for line in r.stderr.splitlines() if line.startswith("gripper_server:")]
-    assert lines == ["gripper_server: cannot open the simulated gripper: no /joint_states with joint "
-                     "'gripper_servo' within 0.5 s: is the controller manager running with _hardware:=sim, "
-                     "and joint_state_controller started? (is the simulation up? _retry:=true waits for it)"]
+    assert lines == ["gripper_server: cannot open the simulated gripper: no /gripper_controller/state within "
+                     "0.5 s: is the controller manager running with _hardware:=sim, and gripper_controller "
+                     "started (rosrun modbot_control spawner gripper_controller)? (is the simulation up? "
+                     "_retry:=true waits for it)"]

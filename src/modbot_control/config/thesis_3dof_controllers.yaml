@@ -44,9 +44,14 @@ computed_torque_controller:
     goal_time: 0.5
     stopped_velocity_tolerance: 0.05
 
-# The simulated gripper's servo (SimHW's gripper_servo, 0..pi rad = the servo's 0..180 deg). The
-# gripper server's sim driver streams its set-points and reads its effort from /joint_states:
-# rosrun modbot_gripper gripper_server _driver:=sim
+# The simulated gripper's servo (SimHW's gripper_servo, 0..pi rad = the servo's 0..180 deg) with
+# the gripper firmware 1.1's rules (set-point ramp, load stop, hold) in the control loop, on
+# simulated time. The gripper server's sim driver sends its WRITEs to /gripper_controller/command
+# and reads /gripper_controller/state: rosrun modbot_gripper gripper_server _driver:=sim
 gripper_controller:
-  type: modbot_control/JointGroupPositionController
+  type: modbot_control/GripperServoController
   joints: [gripper_servo]
+  slew_rate: 300.0          # deg/s, the firmware's
+  stall_samples: 2          # samples above the threshold in a row that stop a motion
+  sample_rate: 50           # Hz of simulated time: one load sample and hold decision per 20 ms servo frame
+  settle_angle: 1.0         # deg

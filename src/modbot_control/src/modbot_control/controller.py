@@ -173,6 +173,7 @@ def reload_libraries(type_names):
 for _name, _target in {
     "modbot_control/JointStateController": "modbot_control.controllers.joint_state:JointStateController",
     "modbot_control/JointGroupPositionController": "modbot_control.controllers.forward:JointGroupPositionController",
+    "modbot_control/GripperServoController": "modbot_control.controllers.gripper_servo:GripperServoController",
     "effort_controllers/JointPositionController": "modbot_control.controllers.effort:JointPositionController",
     "effort_controllers/JointVelocityController": "modbot_control.controllers.effort:JointVelocityController",
     "effort_controllers/JointEffortController": "modbot_control.controllers.effort:JointEffortController",
