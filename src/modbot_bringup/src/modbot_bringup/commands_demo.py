@@ -2,7 +2,8 @@
 
 Starts the graph of ``modbot up --gripper sim --controller computed_torque_controller`` on a
 master of its own (a free loopback port, so it never meets another robot's graph) plus ``rosbag
-record`` of the joint states, the controller's state and the gripper's results; builds the cell
+record`` of the joint states, the controller's state, the gripper's results and its simulated
+servo's states (``/gripper_controller/state``: set-point, load, stop); builds the cell
 (demo_cell.py) and teaches its points into a point store; runs the pick-and-place program once per
 cycle through the headless program runner, the object re-fed at A each cycle with a seeded feed
 error; prints the report (demo_report.py) and writes into ``--output``: report.txt, report.json,
@@ -37,7 +38,7 @@ def _nodes(output):
                      controller=CONTROLLER, points=os.path.join(output, "points.db"), panel=False, rviz=False)
     _, nodes = graph(args, master_running=False)
     topics = ["/joint_states", f"/{CONTROLLER}/state", f"/{CONTROLLER}/follow_joint_trajectory/result",
-              "/gripper/gripper_action/result", "/clock"]
+              "/gripper/gripper_action/result", "/gripper_controller/state", "/clock"]
     nodes.append(Node("rosbag_record", ["rosbag", "record", "-O", os.path.join(output, "demo.bag"),
                                         f"__name:={RECORDER.lstrip('/')}", *topics],
                       ready=lambda m: m.has_node(RECORDER)))

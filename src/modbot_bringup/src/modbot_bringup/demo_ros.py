@@ -6,7 +6,11 @@ object came to rest from ``/sim/get_pose``.
 
 What the operator would watch is recorded alongside: every gripper result
 (``/gripper/gripper_action/result``), every trajectory controller result and the controller's
-tracking error (``/<controller>/state``) while a trajectory runs.
+tracking error (``/<controller>/state``) while a trajectory runs. Each result carries the
+simulated times its goal was sent and its result was (``sent``, ``done``, s), and a gripper
+result the object's position when it came (``box``, m, at simulated time ``box_stamp``): where two
+runs of one seed part, these say whether an action started at another simulated time, and
+whether the grasp or the release differed.
 """
 import threading
 import time
@@ -14,8 +18,8 @@ import time
 import numpy as np
 import rospy
 
-from control_msgs.msg import (FollowJointTrajectoryActionResult, GripperCommandActionGoal,
-                              GripperCommandActionResult, JointTrajectoryControllerState)
+from control_msgs.msg import (FollowJointTrajectoryActionGoal, FollowJointTrajectoryActionResult,
+                              GripperCommandActionGoal, GripperCommandActionResult, JointTrajectoryControllerState)
 from modbot_kdl.conversions_ros import pose_msg
 from modbot_msgs.srv import GetObjectPose, RemoveObject, SpawnObject
 from modbot_program import BackendError, PointStore, Pose, ProgramError, Runner, parse_program
@@ -34,35 +38,52 @@ class DemoError(RuntimeError):
 class Recorder:
     """Gripper results, controller results and tracking errors as they are published."""
 
-    def __init__(self, controller):
+    def __init__(self, controller, obj="box"):
         self.lock = threading.Lock()
+        self._obj = obj
+        self._get_pose = rospy.ServiceProxy("/sim/get_pose", GetObjectPose)
         self.grips, self.motions = [], []
         self.tracking = []                        # (ROS time s, error per joint rad) while moving
-        self._commands = {}                       # gripper goal id -> commanded opening (m)
+        self._commands = {}                       # gripper goal id -> (commanded opening m, sent s)
+        self._sent = {}                           # trajectory goal id -> sent (s)
         self._subs = [
             rospy.Subscriber("/gripper/gripper_action/goal", GripperCommandActionGoal, self._grip_goal),
             rospy.Subscriber("/gripper/gripper_action/result", GripperCommandActionResult, self._grip),
+            rospy.Subscriber(f"/{controller}/follow_joint_trajectory/goal", FollowJointTrajectoryActionGoal,
+                             self._motion_goal),
             rospy.Subscriber(f"/{controller}/follow_joint_trajectory/result", FollowJointTrajectoryActionResult,
                              self._motion),
             rospy.Subscriber(f"/{controller}/state", JointTrajectoryControllerState, self._state, queue_size=100)]
 
     def _grip_goal(self, msg):
         with self.lock:
-            self._commands[msg.goal_id.id] = msg.goal.command.position
+            self._commands[msg.goal_id.id] = (msg.goal.command.position, msg.header.stamp.to_sec())
 
     def _grip(self, msg):
         r = msg.result
+        try:
+            pose = self._get_pose(name=self._obj)
+        except rospy.ServiceException:            # the simulation went away: the result is still recorded
+            pose = None
+        p = pose.pose.pose.position if pose is not None and pose.success else None
+        box = {"box": [p.x, p.y, p.z], "box_stamp": pose.pose.header.stamp.to_sec()} if p is not None else {}
         with self.lock:
-            opening = self._commands.pop(msg.status.goal_id.id, None)
+            opening, sent = self._commands.pop(msg.status.goal_id.id, (None, None))
             self.grips.append({"command": "unknown" if opening is None else "close" if opening == 0.0 else "open",
                                "status": GOAL_STATUS.get(msg.status.status, str(msg.status.status)),
                                "text": msg.status.text, "position": r.position, "effort": r.effort,
-                               "stalled": r.stalled, "reached_goal": r.reached_goal})
+                               "stalled": r.stalled, "reached_goal": r.reached_goal,
+                               "sent": sent, "done": msg.header.stamp.to_sec(), **box})
+
+    def _motion_goal(self, msg):
+        with self.lock:
+            self._sent[msg.goal_id.id] = msg.header.stamp.to_sec()
 
     def _motion(self, msg):
         with self.lock:
             self.motions.append({"status": GOAL_STATUS.get(msg.status.status, str(msg.status.status)),
-                                 "error_code": msg.result.error_code, "text": msg.status.text or msg.result.error_string})
+                                 "error_code": msg.result.error_code, "text": msg.status.text or msg.result.error_string,
+                                 "sent": self._sent.pop(msg.status.goal_id.id, None), "done": msg.header.stamp.to_sec()})
 
     def _state(self, msg):
         if not any(abs(v) > 1e-9 for v in msg.desired.velocities):

@@ -204,15 +204,19 @@ class PlannerRos:
             return False, (f"the trajectory starts {offset:.4f} rad away from the current state "
                            f"(more than 0.01 rad): plan again from here"), -1
         # a goal handle of an ActionClient tracks the goal from before it is sent, so an at-once
-        # rejection is seen (a SimpleActionClient drops the transitions that beat its send_goal)
-        handle = self.action.send_goal(FollowJointTrajectoryGoal(trajectory=trajectory_msg(traj)))
+        # rejection is seen (a SimpleActionClient drops the transitions that beat its send_goal);
+        # the result wakes this thread at once, so the next motion's start does not wait for a poll
+        done = threading.Event()
+        handle = self.action.send_goal(FollowJointTrajectoryGoal(trajectory=trajectory_msg(traj)),
+                                       transition_cb=lambda gh: gh.get_comm_state() == actionlib.CommState.DONE
+                                       and done.set())
         limit = traj.duration * 1.5 + 5.0
         deadline = rospy.get_time() + limit
         while handle.get_comm_state() != actionlib.CommState.DONE:
             if rospy.get_time() > deadline or rospy.is_shutdown():
                 handle.cancel()
                 return False, f"the controller did not finish within {limit:.1f} s (canceled)", -1
-            rospy.sleep(0.005)
+            done.wait(0.05)
         state, result = handle.get_goal_status(), handle.get_result()
         code = result.error_code if result is not None else -1
         ok = state == actionlib.GoalStatus.SUCCEEDED and code == SUCCESSFUL

@@ -115,20 +115,21 @@ class RosBackend(MotionBackend):
         # an ActionClient's goal handle tracks its state from before the goal is sent, so a result
         # that comes back at once (an OPEN of an open gripper) is never lost; a SimpleActionClient
         # drops the transitions that arrive before its send_goal returns, and would wait forever
+        # the result wakes this thread (no polling sleep that would start the next action later)
+        done = threading.Event()
         handle = client.send_goal(GripperCommandGoal(command=GripperCommand(position=position,
-                                                                            max_effort=self.gripper_effort)))
+                                                                            max_effort=self.gripper_effort)),
+                                  transition_cb=lambda gh: gh.get_comm_state() == CommState.DONE and done.set())
         deadline = time.monotonic() + self.gripper_timeout
         while handle.get_comm_state() != CommState.DONE:
             if cancel.is_set():
                 handle.cancel()
-                end = time.monotonic() + 1.0
-                while handle.get_comm_state() != CommState.DONE and time.monotonic() < end:
-                    time.sleep(0.01)
+                done.wait(1.0)
                 return
             if time.monotonic() > deadline or rospy.is_shutdown():
                 handle.cancel()
                 raise BackendError(f"gripper: no result within {self.gripper_timeout:g} s")
-            time.sleep(0.01)
+            done.wait(0.01)
         state, result, text = handle.get_goal_status(), handle.get_result(), handle.get_goal_status_text()
         if state == GoalStatus.SUCCEEDED:
             return

@@ -9,7 +9,9 @@ gives the same closing, stop and hold whatever the wall clock does (issue 18):
   threshold (N·m); the loop takes it at the start of its next cycle;
 - every cycle the set-point moves toward the target at the slew rate (300 deg/s, the firmware's)
   and is written to the joint's position interface;
-- every ``1 / sample_rate`` s (50 Hz, one 20 ms servo frame) the firmware samples the load
+- every ``1 / sample_rate`` s (50 Hz, one 20 ms servo frame, on a grid that starts at the cycle
+  that took the last command, so that a motion is sampled at the same times after its WRITE
+  whenever the WRITE arrived) the firmware samples the load
   ``|effort|`` and the measured angle (`SimServo.sample`): a load above the threshold on
   ``stall_samples`` samples in a row while moving stops the motion there. The set-point is then
   past the contact, so the fingers push on, and the hold of firmware 1.1 (rule 4) regulates the
@@ -242,7 +244,9 @@ class GripperServoController(Controller):
         while self._commands:
             self.seq, target, threshold = self._commands.popleft()
             s.command(target, threshold, time)
-        sampled = self._throttle.due(time)
+        if taken:
+            self._throttle.reset()              # the samples' grid starts at the command: a motion's
+        sampled = self._throttle.due(time)      # samples fall at the same times after it, whenever it came
         if sampled:
             s.sample(abs(j.effort), math.degrees(j.position), time)
         else:
