@@ -275,3 +275,35 @@ def test_a_controller_stopped_mid_goal_preempts_it():
     r.cm.switch([], ["jtc"])
     r.step(DT)
     assert g.status == "canceled" and g.error_string == "controller stopped"
+
+
+def test_with_a_start_grid_goals_that_arrive_apart_in_one_frame_give_the_same_motion():
+    """start_grid: a goal stamped "now" starts at the next multiple of it, so the motion does not
+    depend on when in the frame it arrived (the simulated cell repeats, issue 18)."""
+    PARAMS["grid"] = dict(PARAMS["jtc"], start_grid=0.02)
+    try:
+        paths = []
+        for arrival in (0.101, 0.107, 0.119):
+            r = Run("grid")
+            r.step(arrival - r.t)
+            g = r.jtc.submit(goal((0.3, [0.2, -0.1])), r.t)
+            path = []
+            while r.t < 0.6:
+                r.step()
+                if r.t > 0.1195:                  # after the last arrival, from the grid point on
+                    path.extend(r.q())
+            assert g.status == "succeeded" and path[:2] == pytest.approx([0.0, 0.0], abs=1e-12)
+            paths.append(path)
+        assert len(paths[0]) == len(paths[1]) == len(paths[2])
+        assert paths[0] == pytest.approx(paths[1], abs=1e-12) and paths[0] == pytest.approx(paths[2], abs=1e-12)
+    finally:
+        del PARAMS["grid"]
+
+
+def test_a_bad_start_grid_is_refused():
+    PARAMS["grid"] = dict(PARAMS["jtc"], start_grid=-0.02)
+    try:
+        with pytest.raises(ControlError, match="start_grid must be a number of seconds >= 0"):
+            Run("grid")
+    finally:
+        del PARAMS["grid"]

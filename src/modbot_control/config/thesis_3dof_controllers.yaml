@@ -40,6 +40,9 @@ computed_torque_controller:
   joints: [joint1, joint2, joint3]
   omega_n: 30.0
   zeta: 1.0
+  # goals stamped "now" start on the 20 ms grid of gripper_controller's frames (its sample_rate),
+  # so that the simulated cell repeats whatever the delivery latency (`modbot demo`, issue 18)
+  start_grid: 0.02
   constraints:
     goal_time: 0.5
     stopped_velocity_tolerance: 0.05

@@ -45,11 +45,12 @@ PROGRAM = """\
 GRIP OPEN;
 PTP AbovePick VEL 80;
 PTP Pick VEL 20;            // q2 and q3 together: the fingers come down vertically
+WAIT 0.5;                   // let the arm settle before gripping: a grasp from a still arm repeats
 GRIP CLOSE;
 PTP AbovePick VEL 20;
 PTP AbovePlace VEL 80;
 PTP Place VEL 20;
-WAIT 0.2;                   // let the arm settle before letting go
+WAIT 0.5;                   // let the arm settle before letting go
 GRIP OPEN;
 PTP AbovePlace VEL 20;
 PTP Home VEL 80;

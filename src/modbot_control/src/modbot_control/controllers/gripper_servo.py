@@ -6,12 +6,12 @@ tick for tick). It runs in the controller manager's loop, so a WRITE taken at si
 gives the same closing, stop and hold whatever the wall clock does (issue 18):
 
 - a command (`command`, from the gripper server's sim driver) sets the target and the load
-  threshold (N·m); the loop takes it at the start of its next cycle;
+  threshold (N·m); the loop takes it at the start of the next servo frame (every
+  ``1 / sample_rate`` s, 20 ms, at the multiples of it of the loop's time, as the firmware reads a
+  request in its tick), so a motion starts on that grid whenever its WRITE arrived;
 - every cycle the set-point moves toward the target at the slew rate (300 deg/s, the firmware's)
   and is written to the joint's position interface;
-- every ``1 / sample_rate`` s (50 Hz, one 20 ms servo frame, on a grid that starts at the cycle
-  that took the last command, so that a motion is sampled at the same times after its WRITE
-  whenever the WRITE arrived) the firmware samples the load
+- at each frame the firmware samples the load
   ``|effort|`` and the measured angle (`SimServo.sample`): a load above the threshold on
   ``stall_samples`` samples in a row while moving stops the motion there. The set-point is then
   past the contact, so the fingers push on, and the hold of firmware 1.1 (rule 4) regulates the
@@ -24,7 +24,7 @@ gives the same closing, stop and hold whatever the wall clock does (issue 18):
   the obstacle still loads the servo, or a holding gripper could never open. Unlike the
   firmware, only a load below the threshold *during a motion* ends that exemption: the load of
   a held box dips below it now and then while the arm swings it about;
-- after each sample and each command taken, the state (`ServoState`) goes to ``publisher``
+- after each sample, the state (`ServoState`) goes to ``publisher``
   (``<name>/state`` through the ROS adapter), stamped with the loop's time.
 
 Parameters (under ``/<name>/``): ``joints`` (one joint with a position interface), ``slew_rate``
@@ -40,7 +40,6 @@ from dataclasses import dataclass
 from numbers import Real
 
 from modbot_control.controller import Controller
-from modbot_control.controllers.joint_state import Throttle
 from modbot_control.errors import ControlError
 
 SLEW_DEG_S = 300.0                 # the firmware's set-point rate (modbot_gripper.firmware.SLEW_DEG_S)
@@ -207,7 +206,8 @@ class GripperServoController(Controller):
         if isinstance(self.stall_samples, bool) or not isinstance(self.stall_samples, int) or self.stall_samples < 1:
             raise ControlError(f"controller '{name}': '/{name}/stall_samples' must be an integer >= 1, "
                                f"not {self.stall_samples!r}")
-        self._throttle = Throttle(self._positive("sample_rate", SAMPLE_RATE))
+        self.frame_period = 1.0 / self._positive("sample_rate", SAMPLE_RATE)
+        self._frame = None                       # number of the last frame (loop time / frame_period)
         self._commands = collections.deque()     # (seq, target deg, threshold): appended by any thread
         self.servo = None
         self.seq = 0
@@ -236,22 +236,20 @@ class GripperServoController(Controller):
         self.servo = SimServo(math.degrees(j.position), self.threshold, time, self.slew, self.stall_samples,
                               self.settle)
         self._commands.clear()
-        self._throttle.reset()
+        self._frame = None
 
     def update(self, time, period):
         j, s = self.hw.joints[self.joint], self.servo
-        taken = bool(self._commands)
-        while self._commands:
-            self.seq, target, threshold = self._commands.popleft()
-            s.command(target, threshold, time)
-        if taken:
-            self._throttle.reset()              # the samples' grid starts at the command: a motion's
-        sampled = self._throttle.due(time)      # samples fall at the same times after it, whenever it came
-        if sampled:
+        frame = math.floor(time / self.frame_period + 1e-6)
+        sampled, self._frame = frame != self._frame, frame
+        if sampled:                              # the first cycle of a frame: take the commands, sample
+            while self._commands:
+                self.seq, target, threshold = self._commands.popleft()
+                s.command(target, threshold, time)
             s.sample(abs(j.effort), math.degrees(j.position), time)
         else:
             s.advance(time)
         j.set_command("position", math.radians(s.setpoint))
-        if (sampled or taken) and self.publisher is not None:
+        if sampled and self.publisher is not None:
             self.publisher(ServoState(time, self.seq, s.target, s.setpoint, math.degrees(j.position), abs(j.effort),
                                       s.threshold, s.stalled, s.at_target))

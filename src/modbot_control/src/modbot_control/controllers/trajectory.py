@@ -22,7 +22,12 @@ warning; after a path- or goal-tolerance abort the arm stops and holds its measu
 starting never jumps (desired := measured); after its last point a trajectory holds the end
 position at rest (``modbot_kdl.trajectory``). ``constraints/goal_time`` defaults to 0.5 s (0 in
 ros_controllers, the cause of many spurious GOAL_TOLERANCE_VIOLATED aborts). The velocity and
-effort laws' PID integrals (``gains/<j>/i``) restart with each new goal.
+effort laws' PID integrals (``gains/<j>/i``) restart with each new goal, when it starts.
+``start_grid`` (s, default 0: on arrival) makes a goal stamped 0 ("now") start at the next multiple
+of it of the loop's time: in simulation, where the gripper's firmware decides on the same 20 ms
+grid (``gripper_servo.py``), a goal that arrives a little later then gives the same motion from a
+settled arm, only a frame later (issue 18), where a start on arrival would shift it against the
+gripper's decisions by the delivery latency.
 """
 import math
 import threading
@@ -101,6 +106,11 @@ class JointTrajectoryController(Controller):
             self.default_goal[k, 0] = float(jc.get("goal", 0.0))
             self.default_goal[k, 1] = self.stopped_velocity_tolerance
         self.stop_trajectory_duration = float(self.param("stop_trajectory_duration", 0.0))
+        self.start_grid = self.param("start_grid", 0.0)
+        if isinstance(self.start_grid, bool) or not isinstance(self.start_grid, (int, float)) or \
+                not (math.isfinite(self.start_grid) and self.start_grid >= 0):
+            raise ControlError(f"controller '{name}': /{name}/start_grid must be a number of seconds >= 0, "
+                               f"got {self.start_grid!r}")
         self.allow_partial = bool(self.param("allow_partial_joints_goal", False))
         self.state_publish_rate = float(self.param("state_publish_rate", 50.0))
         self.action_monitor_rate = float(self.param("action_monitor_rate", 20.0))
@@ -108,7 +118,7 @@ class JointTrajectoryController(Controller):
         self._lock = threading.Lock()
         self._trajectory = Trajectory.hold(np.zeros(n))
         self._goal: Optional[ActiveGoal] = None
-        self._new_goal = False      # set by submit: the loop restarts the law's integrals
+        self._new_goal = None       # set by submit to the new goal's start: the loop restarts the law's integrals then
         self.last = None            # (time, desired, actual, error) of the last cycle
         self.time = 0.0
         self.running = False
@@ -167,7 +177,9 @@ class JointTrajectoryController(Controller):
         with self._lock:
             desired = self._trajectory.sample(time)
             goal = self._goal
-            new_goal, self._new_goal = self._new_goal, False
+            new_goal = self._new_goal is not None and time >= self._new_goal - 1e-9
+            if new_goal:
+                self._new_goal = None
         if new_goal:
             self.reset_law()
         error = State(desired.position - actual.position, desired.velocity - actual.velocity,
@@ -228,7 +240,7 @@ class JointTrajectoryController(Controller):
             return done
         index = self._check_joints(goal.joint_names)
         points = self._check_points(goal, index)
-        start = goal.stamp if goal.stamp > 0 else now
+        start = goal.stamp if goal.stamp > 0 else self._start_now(now)
         future = [p for p in points if start + p[0] > now + 1e-12]
         if not future:
             raise GoalRejected(OLD_HEADER_TIMESTAMP if goal.stamp > 0 else INVALID_GOAL,
@@ -264,8 +276,14 @@ class JointTrajectoryController(Controller):
                 self._finish(self._goal, "canceled", SUCCESSFUL, "preempted by a new goal")
             active = ActiveGoal(goal, t_prev, path_tol, goal_tol, goal_time, warnings=warnings)
             self._goal = active
-            self._new_goal = True
+            self._new_goal = max(start, now)
         return active
+
+    def _start_now(self, now):
+        """The start of a goal stamped 0 submitted at ``now``: now, or the next point of ``start_grid``."""
+        if not self.start_grid:
+            return now
+        return (math.floor(now / self.start_grid + 1e-6) + 1) * self.start_grid
 
     def cancel(self, active, now):
         """Cancel a goal: the arm stops (over stop_trajectory_duration) and holds."""
