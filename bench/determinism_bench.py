@@ -5,7 +5,9 @@ positions compared cycle by cycle (goal: within 0.01 mm; the demo's goals met in
     python bench/determinism_bench.py [--cycles 5] [--seed 3] [--load 20] [--output DIR]
 
 Prints, per run, the ``uptime`` load averages before and after, the wall time, the CPU time the
-demo's processes used, and the demo's goals. The busy processes are this bench's own children
+demo's processes used, and the demo's goals; then, per cycle, where the two runs part: the object's
+position at the grasp's and at the release's gripper result (the demo's report records it), and
+how much later (simulated time) the loaded run started its actions after the previous one ended. The busy processes are this bench's own children
 (a ``while True: pass`` each), stopped by PID when the loaded run ends.
 Needs the workspace sourced (``source devel/setup.bash``).
 """
@@ -51,6 +53,25 @@ def describe(label, report, rc, wall, cpu, loads):
         print(f"  {'met' if met else 'MISSED':6} {goal}: {value:.6g} (limit {limit:g})")
 
 
+def where_they_part(reports):
+    """Per cycle: |Δ| of the box at the close and at the release result (µm), and the range of
+    (loaded − as is) delays between an action's end and the next one's start (ms, simulated)."""
+    for k, (a, b) in enumerate(zip(*(r["cycles"] for r in reports))):
+        boxes = []
+        for command in ("close", "open"):
+            pa, pb = ([g["box"] for g in c["grips"] if g["command"] == command and "box" in g][-1:] for c in (a, b))
+            boxes.append(f"{np.linalg.norm(np.subtract(pa[0], pb[0])) * 1e6:.2f}" if pa and pb else "-")
+
+        def gaps(c):
+            actions = sorted(c["grips"] + c["motions"], key=lambda x: x["sent"] or 0.0)
+            return [n["sent"] - p["done"] for p, n in zip(actions, actions[1:]) if n["sent"] and p["done"]]
+        ga, gb = gaps(a), gaps(b)
+        d = (np.array(gb) - np.array(ga)) * 1e3 if len(ga) == len(gb) and ga else None
+        later = f"{d.min():+.0f} to {d.max():+.0f} ms" if d is not None else "-"
+        print(f"  cycle {k + 1}: box at the grasp {boxes[0]} µm apart, at the release {boxes[1]} µm; "
+              f"loaded starts after the previous action's end {later} vs as is")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cycles", type=int, default=5)
@@ -86,6 +107,7 @@ def main():
     d = np.linalg.norm(placed[0][:n] - placed[1][:n], axis=1) * 1e3
     print(f"placed positions, as is vs loaded, over {n} cycles: max difference {d.max():.6f} mm "
           f"(per cycle {', '.join(f'{x:.6f}' for x in d)}; goal <= 0.01 mm: {'met' if d.max() <= 0.01 else 'MISSED'})")
+    where_they_part(reports)
     goals = all(met for r in reports for _, _, met in r["summary"]["goals"].values())
     return 0 if d.max() <= 0.01 and goals and len(placed[0]) == len(placed[1]) else 1
 

@@ -208,6 +208,7 @@ class GripperServoController(Controller):
                                f"not {self.stall_samples!r}")
         self.frame_period = 1.0 / self._positive("sample_rate", SAMPLE_RATE)
         self._frame = None                       # number of the last frame (loop time / frame_period)
+        self._since = 0.0                        # s since the last command taken, summed cycle by cycle
         self._commands = collections.deque()     # (seq, target deg, threshold): appended by any thread
         self.servo = None
         self.seq = 0
@@ -237,18 +238,23 @@ class GripperServoController(Controller):
                               self.settle)
         self._commands.clear()
         self._frame = None
+        self._since = time
 
     def update(self, time, period):
         j, s = self.hw.joints[self.joint], self.servo
         frame = math.floor(time / self.frame_period + 1e-6)
         sampled, self._frame = frame != self._frame, frame
-        if sampled:                              # the first cycle of a frame: take the commands, sample
-            while self._commands:
+        self._since += period
+        if sampled and self._commands:           # the first cycle of a frame: take the commands
+            s.advance(self._since)
+            self._since = 0.0                    # the servo's clock restarts (a jump back moves nothing),
+            while self._commands:                # so its ramp sees the same float times whenever it came
                 self.seq, target, threshold = self._commands.popleft()
-                s.command(target, threshold, time)
-            s.sample(abs(j.effort), math.degrees(j.position), time)
+                s.command(target, threshold, 0.0)
+        if sampled:
+            s.sample(abs(j.effort), math.degrees(j.position), self._since)
         else:
-            s.advance(time)
+            s.advance(self._since)
         j.set_command("position", math.radians(s.setpoint))
         if sampled and self.publisher is not None:
             self.publisher(ServoState(time, self.seq, s.target, s.setpoint, math.degrees(j.position), abs(j.effort),
