@@ -210,6 +210,19 @@ def test_a_box_settles_on_the_ground(hw):
         hw.get_pose("box")
 
 
+def test_a_resting_object_comes_to_rest_exactly_and_wakes_when_something_hits_it(hw):
+    """Bullet's deactivation: without it a resting box creeps on (the solver's compliance), and a
+    later action would meet it elsewhere (issue 18)."""
+    hw.spawn("box", "box", [0.04, 0.06, 0.05], ((-0.5, -0.5, 0.026), (0.0, 0.0, 0.0, 1.0)), mass=0.2)
+    hw.advance(3.0)
+    rest = hw.get_pose("box")
+    hw.advance(1.0)
+    assert hw.get_pose("box") == rest
+    hw.spawn("ball", "sphere", 0.02, ((-0.49, -0.5, 0.1), (0, 0, 0, 1)), mass=0.5)
+    hw.advance(0.5)
+    assert hw.get_pose("box") != rest
+
+
 @pytest.mark.parametrize("kwargs, message", [
     (dict(shape="cone"), "unknown shape 'cone'; allowed: box, cylinder, sphere"),
     (dict(size=[0.1, 0.1]), "a box needs size = x y z edge lengths"),

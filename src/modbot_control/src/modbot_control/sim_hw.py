@@ -55,6 +55,10 @@ Objects: boxes, cylinders and spheres with pose, size, mass and friction rest on
 plane at z = 0 of friction 1 (Bullet multiplies the two coefficients, so an object's ``friction``
 is its friction coefficient on the ground). ``get_pose`` gives an object's true pose. An object
 that would overlap the arm is refused, naming the links (Bullet would push the arm out of it).
+A dynamic object may sleep, as in Bullet's deactivation: once it has moved slower than
+``SLEEP_THRESHOLD`` for 2 s it is frozen until something touches it. Without that a box resting on
+slopes creeps on (10–30 nm per 0.25 s, the solver's compliance, not physics), so an action that
+starts later meets it elsewhere: the simulated cell would depend on when things happen (issue 18).
 
 Stepping: the controller manager calls ``read`` → update → ``write`` and then ``advance(period)``,
 which steps physics round(period/dt) times; ``sim_time`` is the simulated time for ``/clock``.
@@ -93,6 +97,7 @@ RATIO_REUSE = 1e-6                # rad of servo angle within which the ratios a
 FINGER_COUPLING_FORCE = 1000.0    # N·m: the fingers' mechanical coupling, far above any finger load
 FINGER_FRICTION = 1.0             # the finger links' lateral friction (rubber pads; pybullet's default is 0.5)
 OVERLAP_TOLERANCE = 1e-4          # m of penetration into the arm a spawned object may have (contact, not overlap)
+SLEEP_THRESHOLD = 1e-3            # m/s and rad/s below which a resting object falls asleep (after Bullet's 2 s)
 
 
 def _finite(x):
@@ -429,6 +434,9 @@ class SimHW(RobotHW):
         body = self._call(pybullet.createMultiBody, float(mass), collision, -1, position, orientation)
         self._call(pybullet.changeDynamics, body, -1, lateralFriction=float(friction),
                    linearDamping=0.0, angularDamping=0.0)
+        if mass > 0:
+            self._call(pybullet.changeDynamics, body, -1, activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
+                       sleepThreshold=SLEEP_THRESHOLD)
         self._objects[name] = body
 
     def _overlap(self, collision, position, orientation):
