@@ -157,7 +157,7 @@ def test_reload_controller_libraries_is_the_upstream_definition():
 
 
 def test_modbot_msgs_keeps_only_modbots_own_types():
-    assert _generated(modbot_msgs.msg) == {"MotionGoal"}
+    assert _generated(modbot_msgs.msg) == {"MotionGoal", "GripperServoCommand", "GripperServoState"}
     own = {n for n in _generated(modbot_msgs.srv) if not n.endswith(("Request", "Response"))}
     assert own == {"Plan", "Ptp", "Lin", "Execute", "SceneAdd", "SceneObject", "SceneAttach", "SceneList",
                    "SpawnObject", "RemoveObject", "GetObjectPose"}
