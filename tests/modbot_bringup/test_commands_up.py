@@ -267,18 +267,21 @@ def test_sigterm_during_start_up_stops_at_once_and_leaves_a_reused_master_runnin
     assert Master(ros_master["ROS_MASTER_URI"]).online()             # not ours to stop
 
 
-def test_sigkill_of_modbot_up_leaves_no_node_running(tmp_path):
+@pytest.mark.parametrize("after, started", [("  rosmaster ", 1), ("  controller_manager ", 5), ("  spawner ", 6)])
+def test_sigkill_of_modbot_up_leaves_no_node_running(tmp_path, after, started):
+    """Killed at several moments of the start-up: each node gets its SIGTERM (PR_SET_PDEATHSIG)
+    while the next one starts; the controller manager then publishes /clock to the new node."""
     up = Up(_env(tmp_path, free_port()), log_dir=tmp_path / "logs")
     pids = []
     try:
-        up.until("  controller_manager ")        # master, rosout, upload done, controller manager up
+        up.until(after)                          # that node is ready, the next one is starting
         pids = up.pids()
         up.proc.kill()
         up.proc.wait()
         left = _gone(pids)
     finally:
         up.kill(pids)
-    assert len(pids) >= 5 and not left, f"still running after modbot up was killed: {left}"
+    assert len(pids) >= started and not left, f"still running after modbot up was killed: {left}"
 
 
 def test_ready_timeout_reports_the_node_and_its_log_and_stops_what_started(ros_master, tmp_path):
