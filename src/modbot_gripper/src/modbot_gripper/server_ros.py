@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger, TriggerResponse
 
 from modbot_description import GripperKinematics, load_library
+from modbot_description.ros_signals import init_node
 from modbot_gripper.driver import GripperDriver
 from modbot_gripper.errors import GripperError
 from modbot_gripper.server import (ABORTED, SUCCEEDED, DEFAULT_THRESHOLD_A, IDLE_CURRENT_A, MAX_THRESHOLD_A,
@@ -213,7 +214,7 @@ def _rospy_log(level, msg):
 
 def main(node_name="gripper"):
     """The gripper_server node. Returns the exit code: 2 for a bad parameter or a missing gripper."""
-    rospy.init_node(node_name)
+    init_node(node_name)
     try:
         core, driver, publish_rate, retry = build_from_params()
     except GripperError as e:
