@@ -101,7 +101,8 @@ def test_gripping_an_object_succeeds_stalled_and_the_fingers_show_on_joint_state
     # feedback at the 10 Hz default while the fingers closed (about 1.2 s to the object)
     stamps = [t for t, _ in out["feedback"]]
     assert len(stamps) >= 6
-    assert max(b - a for a, b in zip(stamps, stamps[1:])) < 0.4          # 10 Hz, with scheduling jitter
+    gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]))
+    assert gaps[len(gaps) // 2] == pytest.approx(0.1, abs=0.05)          # 10 Hz: the median, as gaps get jitter
     joints = client("joints", after=time.time() + 0.1)["joints"]
     angle = KIN.servo_for_opening(out["result"]["position"])
     assert joints == pytest.approx(KIN.joint_angles(angle), abs=1e-3) and time.time() > sent

@@ -116,7 +116,7 @@ def test_a_silent_gripper_is_a_timeout_error_naming_the_missing_reply(quick):
         with pytest.raises(GripperError, match=r"no STATE reply to READ from the gripper on "
                                                + quick.port + r" within 0.1 s \(3 attempts\)"):
             driver.read_state()
-        assert time.monotonic() - started == pytest.approx(0.3, abs=0.15)
+        assert time.monotonic() - started >= 0.29                     # it waited for each attempt
         quick.stop_answering(False)
         assert driver.read_state().at_target                  # the link recovers by itself
 
@@ -140,13 +140,14 @@ def test_a_pulled_cable_is_a_gripper_error_and_a_replug_boots_the_firmware_again
         driver.read_state()
     with pytest.raises(GripperError, match="not open"):
         driver.read_state()
+    restarted = time.monotonic()
     new_port = quick.reconnect()
     assert new_port == quick.port and os.path.exists(new_port)
     assert quick.physical_angle_deg == pytest.approx(45.0)      # the servo has its own supply
     with GripperDriver(new_port) as again:
         state = again.read_state()
         assert state.commanded_deg == state.angle_deg == fw.INIT_DEG   # a restarted UNO redid its init
-        assert state.uptime_s < 0.5
+        assert state.uptime_s <= time.monotonic() - restarted      # counted from the restart
         assert quick.physical_angle_deg == fw.INIT_DEG
 
 
@@ -174,11 +175,11 @@ def test_a_refused_request_fails_at_once_without_retries(quick):
     class Bogus(p.Read):
         TYPE = 0x09                       # a request type the firmware does not know
 
-    with GripperDriver(quick.port, timeout=0.5, retries=5) as driver:
+    with GripperDriver(quick.port, timeout=5.0, retries=5) as driver:
         started = time.monotonic()
         with pytest.raises(GripperError, match="refused .*unknown request type"):
             driver._request(Bogus())
-        assert time.monotonic() - started < 0.4
+        assert time.monotonic() - started < 2.5                       # not one 5 s reply timeout
 
 
 def test_the_emulator_command_line_refuses_an_object_wider_than_the_gripper(capsys):

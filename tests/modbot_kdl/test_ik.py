@@ -1,10 +1,12 @@
 """Numeric IK: the thesis' KDL NR baseline and the default solver; the UR5 model; the CLI."""
 import argparse
+import functools
 import json
 import math
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -17,7 +19,8 @@ from modbot_kdl.model import RobotModel
 REPO = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 UR5 = os.path.join(REPO, "bench", "robots", "ur5.urdf")
 TOL = 1e-5
-BUDGET = 0.05      # a generous budget: the tests are about answers, not speed (the machine is shared)
+BUDGET = 0.05      # a generous budget: the tests are about answers, not speed
+solve = functools.partial(ik.solve, clock=time.process_time)   # budgets in CPU time: other processes take none of it
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +93,7 @@ def test_default_solver_on_random_reachable_targets(models, name):
         q = rng.uniform(model.lower, model.upper)
         T = model.fk(q)
         target = T if model.n >= 6 else T[:3, 3]      # n < 6: position targets (the default mode)
-        r = ik.solve(model, target, rng=rng, timeout=BUDGET)
+        r = solve(model, target, rng=rng, timeout=BUDGET)
         assert r.success, r.message
         assert r.mode == ("pose" if model.n >= 6 else "position")
         assert_honest(model, r, T, position_only=model.n < 6)
@@ -103,7 +106,7 @@ def test_full_poses_of_4_and_5_dof_arms(models, name):
     rng = np.random.default_rng(11)
     for _ in range(25):
         T = model.fk(rng.uniform(model.lower, model.upper))
-        r = ik.solve(model, T, mode="pose", rng=rng, timeout=BUDGET)
+        r = solve(model, T, mode="pose", rng=rng, timeout=BUDGET)
         assert r.success, r.message
         assert_honest(model, r, T)
 
@@ -112,7 +115,7 @@ def test_ur5(ur5):
     rng = np.random.default_rng(12)
     for _ in range(25):
         T = ur5.fk(rng.uniform(ur5.lower, ur5.upper))
-        r = ik.solve(ur5, T, rng=rng, timeout=BUDGET)
+        r = solve(ur5, T, rng=rng, timeout=BUDGET)
         assert r.success, r.message
         assert_honest(ur5, r, T)
 
@@ -120,7 +123,7 @@ def test_ur5(ur5):
 def test_position_mode_on_thesis_3dof(models):
     m = models["thesis_3dof"]
     p = m.fk([1.57, 0.7, 0.45])[:3, 3]
-    r = ik.solve(m, p, rng=0, timeout=BUDGET)
+    r = solve(m, p, rng=0, timeout=BUDGET)
     assert r.success and r.mode == "position" and math.isnan(r.orientation_error)
     assert np.linalg.norm(m.fk(r.q)[:3, 3] - p) == pytest.approx(r.position_error, abs=1e-15)
     assert r.position_error <= 2e-5
@@ -135,16 +138,16 @@ def test_an_oriented_target_is_a_full_pose_unless_position_only_is_asked(models,
     T = m.fk([0.3, 0.2, -0.4, 0.5])
     flipped = T.copy()
     flipped[:3, :3] = T[:3, :3] @ np.diag([1.0, -1.0, -1.0])           # turned π about its x axis
-    r = ik.solve(m, flipped, rng=0, timeout=BUDGET)
+    r = solve(m, flipped, rng=0, timeout=BUDGET)
     assert r.mode == "pose" and not r.success and "try mode='position'" in r.message
     assert_honest(m, r, flipped)
-    r = ik.solve(m, flipped, mode="position", rng=0, timeout=BUDGET)
+    r = solve(m, flipped, mode="position", rng=0, timeout=BUDGET)
     assert r.success and r.mode == "position"
     assert_honest(m, r, flipped, position_only=True)
     _, _, angle = our_error(m, r.q, flipped)
     assert r.orientation_error == pytest.approx(angle, abs=1e-7) and angle > 1.0
     assert f"orientation is ignored, {angle:.3g} rad off" in r.message
-    r = ik.solve(m, T, rng=0, timeout=BUDGET)                            # a reachable pose: solved as one
+    r = solve(m, T, rng=0, timeout=BUDGET)                            # a reachable pose: solved as one
     assert r.success and r.mode == "pose"
     rpy = ik.matrix_rpy(flipped[:3, :3])
     cli = json.loads(run_cli(["ik", "arm_4dof"] + [str(v) for v in list(flipped[:3, 3]) + list(rpy)]
@@ -158,7 +161,7 @@ def test_prefer_closest_returns_the_solution_nearest_the_seed(models):
     sols = [s.q for s in solve_analytic(m, p)]
     assert len(sols) == 4
     seed = sols[2] + np.array([0.3, -0.2, 0.25])
-    r = ik.solve(m, p, seed=seed, prefer_closest=True, timeout=0.02, rng=1)
+    r = solve(m, p, seed=seed, prefer_closest=True, timeout=0.02, rng=1)
     assert r.success and "nearest the seed" in r.message
     nearest = min(sols, key=lambda s: np.linalg.norm(s - seed))
     assert r.q == pytest.approx(nearest, abs=1e-5)
@@ -175,7 +178,7 @@ def test_narrow_joint_limits_are_respected(tmp_path):
     solved = 0
     for _ in range(20):
         T = model.fk(rng.uniform(model.lower, model.upper))
-        r = ik.solve(model, T, rng=rng, timeout=BUDGET)
+        r = solve(model, T, rng=rng, timeout=BUDGET)
         assert np.all(r.q >= model.lower) and np.all(r.q <= model.upper)       # also when it fails
         assert_honest(model, r, T)
         solved += r.success
@@ -186,7 +189,7 @@ def test_unreachable_target_fails_honestly(models):
     m = models["arm_6dof"]
     T = m.fk(np.zeros(6))
     T[:3, 3] = [2.0, 0.0, 0.4]
-    r = ik.solve(m, T, rng=0, timeout=0.01)
+    r = solve(m, T, rng=0, timeout=0.01)
     assert not r.success and r.message.startswith("no solution") and r.restarts > 0
     assert_honest(m, r, T)
     assert r.position_error > 1.0
@@ -198,11 +201,11 @@ def test_weighted_mode_weighs_orientation(models):
     rng = np.random.default_rng(14)
     T = m.fk(rng.uniform(m.lower, m.upper))
     T[:3, :3] = T[:3, :3] @ rotz(5e-3)                   # a 5-joint arm cannot follow exactly
-    r = ik.solve(m, T, mode="weighted", weights=(1, 1, 1, 1e-3, 1e-3, 1e-3), rng=rng, timeout=BUDGET)
+    r = solve(m, T, mode="weighted", weights=(1, 1, 1, 1e-3, 1e-3, 1e-3), rng=rng, timeout=BUDGET)
     assert r.success and r.mode == "weighted", r.message
     dp, rot, angle = our_error(m, r.q, T)
     assert np.all(np.abs(dp) <= TOL) and np.all(np.abs(rot) <= 1e-2) and r.orientation_error == pytest.approx(angle)
-    assert not ik.solve(m, T, mode="pose", rng=rng, timeout=0.002).success
+    assert not solve(m, T, mode="pose", rng=rng, timeout=0.002).success
 
 
 def test_weighted_mode_with_a_free_axis(models):
@@ -212,7 +215,7 @@ def test_weighted_mode_with_a_free_axis(models):
     T = m.fk(rng.uniform(m.lower, m.upper))
     T[:3, :3] = T[:3, :3] @ rotz(0.4)
     w = (1, 1, 1, 1, 1, 0)
-    r = ik.solve(m, T, mode="weighted", weights=w, rng=rng, timeout=0.5)     # numpy LM: slower
+    r = solve(m, T, mode="weighted", weights=w, rng=rng, timeout=0.5)     # numpy LM: slower
     assert r.success, r.message
     dp, rot, _ = our_error(m, r.q, T)
     assert np.max(np.abs(np.concatenate([dp, rot])) * np.array(w)) <= TOL
@@ -259,17 +262,17 @@ def test_bad_arguments(models):
     m = models["arm_6dof"]
     T = m.fk(np.zeros(6))
     with pytest.raises(ValueError, match="seed has 3 values"):
-        ik.solve(m, T, seed=[0, 0, 0])
+        solve(m, T, seed=[0, 0, 0])
     with pytest.raises(ValueError, match=r"seed\[1\]"):
-        ik.solve(m, T, seed=[0, float("inf"), 0, 0, 0, 0])
+        solve(m, T, seed=[0, float("inf"), 0, 0, 0, 0])
     with pytest.raises(ValueError, match="mode"):
-        ik.solve(m, T, mode="fast")
+        solve(m, T, mode="fast")
     with pytest.raises(ValueError, match="weights"):
-        ik.solve(m, T, mode="weighted", weights=(1, 1, 1))
+        solve(m, T, mode="weighted", weights=(1, 1, 1))
     with pytest.raises(ValueError, match="orientation"):
-        ik.solve(m, T[:3, 3], mode="pose")
+        solve(m, T[:3, 3], mode="pose")
     with pytest.raises(ValueError, match="tol"):
-        ik.solve(m, T, tol=0)
+        solve(m, T, tol=0)
 
 
 # --- the benchmark ------------------------------------------------------------------------------

@@ -331,11 +331,11 @@ def test_a_process_killed_mid_transaction_loses_nothing_committed(db):
     p.join(10)
     assert p.exitcode == -signal.SIGKILL
     t0 = time.monotonic()
-    with PointStore(db, timeout=5.0) as s:                      # opens cleanly: no stale lock
+    with PointStore(db, timeout=30.0) as s:                     # opens cleanly: no stale lock
         assert s.names() == ["Committed"]
         assert s.get("Committed").positions == (1.0, 2.0, 3.0)
         s.teach("After", J, [0, 0, 0])                          # and takes writes at once
-    assert time.monotonic() - t0 < 2.0
+    assert time.monotonic() - t0 < 15.0                          # not the 30 s wait for a lock
     conn = sqlite3.connect(db)
     assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     conn.close()

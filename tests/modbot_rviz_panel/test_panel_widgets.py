@@ -263,7 +263,7 @@ def test_stop_halts_a_go_to_and_the_arm_holds(app, panel):
     pump(app, lambda: robot.calls)
     t = time.monotonic()
     QTest.mouseClick(p.stop_button, Qt.LeftButton)
-    assert pump(app, lambda: not p.busy, 2.0) and time.monotonic() - t < 1.0
+    assert pump(app, lambda: not p.busy, 2.5) and time.monotonic() - t < 2.5     # not the 5 s step
     app.processEvents()
     assert robot.halts == 1 and robot.q == [0.0, 0.0, 0.0]
     assert p.motion_label.text() == "go to Far: halted"

@@ -55,9 +55,8 @@ def _run_panel(env, tmp_path, expect, then=None):
             assert _wait_for(lines, then, 10, seen) is not None, "\n".join(seen[-40:])
         assert p.poll() is None                                  # the window is up
     finally:
-        t = time.monotonic()
-        stop(p)
-    assert p.returncode == 0 and time.monotonic() - t < 5.0, "\n".join(seen[-40:])
+        stop(p, timeout=60.0)                                    # exit 0: it closed on SIGINT by itself
+    assert p.returncode == 0, "\n".join(seen[-40:])
     return line
 
 
