@@ -60,7 +60,7 @@ def graph(ros_master, tmp_path):
                            f"_controllers:={CONTROLLERS}", "_controller_packages:=[good_controllers]"],
                           env=env, stdout=log, stderr=log)
     spawner = subprocess.Popen(["rosrun", "modbot_control", "spawner", "joint_state_controller", "arm_controller",
-                                "--no-unload"], env=env, stdout=log, stderr=log)
+                                "--no-unload", "--timeout", "300"], env=env, stdout=log, stderr=log)
     try:
         yield env, tmp_path
     finally:

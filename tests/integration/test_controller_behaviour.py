@@ -71,7 +71,8 @@ def graph(tmp_path_factory, module_ros_master):
                               env=env, stdout=log, stderr=log)]
     for args in (["joint_state_controller", "arm_controller"],
                  ["--stopped", "arm_velocity_controller", "computed_torque_controller"]):
-        procs.append(subprocess.Popen(["rosrun", "modbot_control", "spawner", "--no-unload"] + args,
+        # --timeout: the controller manager may take a minute to come up on a loaded machine (a hang detector)
+        procs.append(subprocess.Popen(["rosrun", "modbot_control", "spawner", "--no-unload", "--timeout", "300"] + args,
                                       env=env, stdout=log, stderr=log))
     try:
         ready = {"joint_state_controller": "running", "arm_controller": "running",

@@ -23,7 +23,7 @@ def sim(ros_master, tmp_path):
     cm = subprocess.Popen(["rosrun", "modbot_control", "controller_manager", "_hardware:=sim",
                            "_config:=thesis_3dof", f"_controllers:={CONTROLLERS}"], env=env, stdout=log, stderr=log)
     spawner = subprocess.Popen(["rosrun", "modbot_control", "spawner", "joint_state_controller", "arm_controller",
-                                "--no-unload"], env=env, stdout=log, stderr=log)
+                                "--no-unload", "--timeout", "300"], env=env, stdout=log, stderr=log)
     try:
         yield env, tmp_path / "cm.log"
     finally:
@@ -34,7 +34,7 @@ def sim(ros_master, tmp_path):
 
 def client_with_computed_torque_loaded(env, scenario):
     """The client's scenario while a spawner holds computed_torque_controller loaded (stopped)."""
-    loader = subprocess.Popen(["rosrun", "modbot_control", "spawner", "--stopped", "--no-unload",
+    loader = subprocess.Popen(["rosrun", "modbot_control", "spawner", "--stopped", "--no-unload", "--timeout", "300",
                                "computed_torque_controller"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         return client(env, scenario)

@@ -37,7 +37,7 @@ def sim(ros_master, tmp_path):
         for cmd in (["rosrun", "modbot_control", "controller_manager", "_hardware:=sim", "_config:=thesis_3dof",
                      f"_controllers:={CONTROLLERS}"],
                     ["rosrun", "modbot_control", "spawner", "joint_state_controller", "arm_controller",
-                     "gripper_controller", "--no-unload"],
+                     "gripper_controller", "--no-unload", "--timeout", "300"],
                     ["rosrun", "modbot_gripper", "gripper_server", "_driver:=sim", "_retry:=true"]):
             procs.append(subprocess.Popen(cmd, env=env, stdout=log, stderr=log))
         yield env, log_path

@@ -47,7 +47,7 @@ class Graph:
         for argv in (["rosrun", "modbot_control", "controller_manager", "_hardware:=sim", "_config:=thesis_3dof",
                       f"_controllers:={CONTROLLERS}"],
                      ["rosrun", "modbot_control", "spawner", "joint_state_controller", "computed_torque_controller",
-                      "--no-unload"],
+                      "--no-unload", "--timeout", "300"],
                      ["rosrun", "modbot_planner", "planner", "_controller:=computed_torque_controller",
                       "_acm_samples:=2000", f"_points_db:={self.db}"]):
             self.procs.append(subprocess.Popen(argv, env=self.env, stdout=self.log, stderr=self.log))

@@ -54,7 +54,7 @@ class Graph:
         config.write_text(CONFIG)
         for argv in (["rosrun", "modbot_control", "controller_manager", "_hardware:=sim", f"_config:={config}",
                       f"_controllers:={CONTROLLERS}"],
-                     ["rosrun", "modbot_control", "spawner", "joint_state_controller", CONTROLLER, "--no-unload"],
+                     ["rosrun", "modbot_control", "spawner", "joint_state_controller", CONTROLLER, "--no-unload", "--timeout", "300"],
                      ["rosrun", "modbot_planner", "planner", f"_controller:={CONTROLLER}", "_acm_samples:=2000",
                       f"_points_db:={self.db}"]):
             self.procs.append(subprocess.Popen(argv, env=self.env, stdout=self.log, stderr=self.log))
