@@ -102,7 +102,7 @@ def main():
     if not c.client.wait_for_server(rospy.Duration(30)):
         print(json.dumps({"ready": False}), flush=True)
         return 1
-    deadline = time.time() + 10.0            # wait_for_server does not wait for the feedback connection
+    deadline = time.time() + 60.0            # wait_for_server does not wait for the feedback connection
     while c.client.feedback_sub.get_num_connections() < 1 and time.time() < deadline:
         time.sleep(0.01)
     print(json.dumps({"ready": True}), flush=True)

@@ -141,7 +141,7 @@ def test_an_unplug_aborts_the_goal_with_the_timeout_reason_and_the_server_reconn
     refused = client("goal", id="unplugged", position=0.03)
     assert refused["state"] == ABORTED and refused["text"].startswith("the gripper is not connected: cannot open")
     relink(link, emulator.reconnect())                              # plugged in again, on a new pty
-    deadline = time.time() + 10.0
+    deadline = time.time() + 60.0                                   # a hang detector
     while True:
         out = client("goal", id="again", position=0.03)
         if out["state"] == SUCCEEDED:

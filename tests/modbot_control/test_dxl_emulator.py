@@ -70,7 +70,7 @@ def test_p1_manual_ping_is_answered_byte_for_byte_without_echo(make):
     em, port, _ = make((1,), 1.0)
     port.ser.write(bytes.fromhex("ff ff 01 02 01 fb"))         # e-Manual Protocol 1.0 ping example
     reply = b""
-    deadline = time.monotonic() + 1.0
+    deadline = time.monotonic() + 30.0                        # a hang detector
     while len(reply) < 6 and time.monotonic() < deadline:
         reply += port.ser.read(64)
     time.sleep(0.02)

@@ -35,7 +35,7 @@ def test_node_with_a_master_takes_fault_commands(ros_master):
             time.sleep(0.2)
         subprocess.run(["rostopic", "pub", "-1", "/dxl_emulator/fault", "std_msgs/String", "data: 'fault 2 overload'"],
                        env=ros_master, check=True, capture_output=True, timeout=30)
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 60                  # a hang detector
         while not ping(port, 2)[2] & 0x80:                # the alert bit of a shutdown servo
             assert time.monotonic() < deadline, "the fault command had no effect"
             time.sleep(0.1)

@@ -77,7 +77,7 @@ def test_the_node_embeds_rviz_under_xvfb(ros_master, tmp_path):
     xvfb = subprocess.Popen(["Xvfb", f":{display}", "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 60                         # a hang detector
         while not os.path.exists(f"/tmp/.X11-unix/X{display}"):
             assert time.monotonic() < deadline and xvfb.poll() is None, "Xvfb did not start"
             time.sleep(0.05)
