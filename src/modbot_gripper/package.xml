@@ -9,10 +9,10 @@
   <buildtool_depend>catkin</buildtool_depend>
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>modbot_description</exec_depend>
+  <exec_depend>modbot_msgs</exec_depend>
   <exec_depend>rospy</exec_depend>
   <exec_depend>actionlib</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
 </package>
