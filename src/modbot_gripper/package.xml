@@ -10,7 +10,6 @@
   <exec_depend>control_msgs</exec_depend>
   <exec_depend>modbot_msgs</exec_depend>
   <exec_depend>modbot_description</exec_depend>
-  <exec_depend>modbot_msgs</exec_depend>
   <exec_depend>rospy</exec_depend>
   <exec_depend>actionlib</exec_depend>
   <exec_depend>python3-serial</exec_depend>
