@@ -4,7 +4,10 @@
 preempts the active goal), ``~state`` (JointTrajectoryControllerState at ``state_publish_rate``),
 ``~query_state`` (QueryTrajectoryState). ``actual`` and ``error`` leave ``accelerations`` empty, as
 ros_controllers does: the acceleration is not measured. Feedback and results go out at ``action_monitor_rate``
-from a thread of their own; the control law runs in the manager's loop.
+from a thread of their own; the control law runs in the manager's loop. The action's status
+(actionlib's ``actionlib_status_frequency``, 5 Hz of ROS time) goes out from that thread too,
+instead of actionlib's ``rospy.Timer``: in simulation a sim-time timer's thread wakes at every
+/clock (rospy notifies every sim-time sleeper of each time update), 100 times a second.
 """
 import threading
 import time as _time
@@ -13,6 +16,7 @@ import actionlib
 import rospy
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from modbot_control.controllers.joint_state import Throttle
 from modbot_control.controllers.trajectory import GoalRejected, TrajectoryGoal, TrajectoryPoint
 from control_msgs.msg import (FollowJointTrajectoryAction, FollowJointTrajectoryFeedback,
                               FollowJointTrajectoryResult, JointTrajectoryControllerState)
@@ -48,6 +52,9 @@ class JointTrajectoryControllerRos:
         self.server = actionlib.ActionServer(f"{namespace}/follow_joint_trajectory", FollowJointTrajectoryAction,
                                              self._on_goal, self._on_cancel, auto_start=False)
         self.server.start()
+        if self.server.status_timer is not None:           # the monitor thread publishes the status
+            self.server.status_timer.shutdown()
+        self._status = Throttle(self.server.status_frequency) if self.server.status_frequency > 0 else None
         self.command_sub = rospy.Subscriber(f"{namespace}/command", JointTrajectory, self._on_command, queue_size=1)
         self.query_srv = rospy.Service(f"{namespace}/query_state", QueryTrajectoryState, self._on_query)
         self._running = True
@@ -100,6 +107,8 @@ class JointTrajectoryControllerRos:
                 if self.state_pub.get_num_connections():        # a message only for someone to read
                     self.state_pub.publish(self._state_msg(JointTrajectoryControllerState, last))
                 next_state = now + 1.0 / self.c.state_publish_rate
+            if self._status is not None and self._status.due(rospy.get_time()):
+                self.server.publish_status_async(None)
             with self._lock:
                 handles = list(self._handles)
             for handle, active in handles:
@@ -137,5 +146,4 @@ class JointTrajectoryControllerRos:
         for endpoint in (self.command_sub, self.state_pub, self.server.goal_sub, self.server.cancel_sub,
                          self.server.status_pub, self.server.result_pub, self.server.feedback_pub):
             endpoint.unregister()
-        self.server.status_timer.shutdown()
         self.query_srv.shutdown()
