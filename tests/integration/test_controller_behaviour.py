@@ -90,6 +90,19 @@ def client(env, *args, timeout=120):
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def test_every_action_server_publishes_its_status_at_5_hz_of_simulated_time_running_or_stopped(graph):
+    env, _ = graph
+    servers = {c: s for c, s in names(env).items() if c != "joint_state_controller"}
+    assert set(servers.values()) == {"running", "initialized"}
+    for controller, state in servers.items():
+        r = subprocess.run(["rostopic", "echo", "-n", "6", f"/{controller}/follow_joint_trajectory/status/header/stamp"],
+                           env=env, capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+        stamps = [d["secs"] + 1e-9 * d["nsecs"] for d in yaml.safe_load_all(r.stdout) if d]
+        gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]))
+        assert len(gaps) == 5 and gaps[2] == pytest.approx(0.2, abs=0.03), (controller, state, stamps)
+
+
 @pytest.mark.parametrize("controller, points", [("arm_velocity_controller", 2), ("computed_torque_controller", 2),
                                                 ("computed_torque_controller", 1), ("arm_controller", 2)])
 def test_a_positions_only_goal_ends_at_rest_on_the_goal(graph, controller, points):
