@@ -125,7 +125,8 @@ class JointTrajectoryControllerRos:
                     handle.set_canceled(result, active.error_string)
                 with self._lock:
                     self._handles.remove((handle, active))
-            _time.sleep(min(period, 1.0 / max(self.c.state_publish_rate, 1e-3)))
+            _time.sleep(min(period, 1.0 / max(self.c.state_publish_rate, 1e-3),
+                            self._status.period if self._status is not None else period))
 
     def _state_msg(self, cls, last):
         t, desired, actual, error = last
