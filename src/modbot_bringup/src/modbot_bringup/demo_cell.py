@@ -10,8 +10,9 @@ fingers tilt).
 
 The object is an eraser-shaped box, 30 × 24 × 12 mm (x × y × z, 24 mm between the fingers) and
 10 g (``BOX``, ``BOX_MASS``; a 40 mm block swung in the fingers, docs/RESULTS.md). It is fed at
-A into a **nest**, the way a fixture locates a part: four static plates slope up and out at ``NEST_ANGLE`` from the resting box's lower edges, so a box dropped in with a feed
-error slides down them to the centre (its friction on the plates, ``NEST_FRICTION`` × 1.0, is
+A into a **nest**, the way a fixture locates a part: four static plates slope up and out at
+``NEST_ANGLE`` from the resting box's lower edges, so a box dropped in with a feed error slides
+down them to the centre (its friction on the plates, ``NEST_FRICTION`` × 1.0, is
 below tan ``NEST_ANGLE``). B is a flat pedestal of friction 1.0.
 The fingertips pinch the box's upper edges (they meet at the tcp when closed), so the box stands
 with its top ``TOP_ABOVE_TCP`` above the tcp; closing pulls it ``GRASP_SINK`` down.
