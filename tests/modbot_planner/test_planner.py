@@ -110,6 +110,44 @@ def test_pose_and_named_goals(p3):
     assert np.linalg.norm(reached - target) < 1e-4 and plan.position_only
 
 
+def test_a_local_re_plan_that_finds_nothing_leads_to_a_fresh_plan_not_a_refusal(p3, monkeypatch):
+    """Certification flags a straight part once, and its local re-plan (RRTConnect between the two
+    waypoints) fails, as it can from a waypoint nearer an obstacle than motion_valid's margin: the
+    path is planned afresh (a CI run saw this PTP refused with the local planner's own error)."""
+    import modbot_planner.planner as planner_module
+    blocked(p3)
+    wheres, calls = [], []
+    real_parameterize, real_plan_path, real_certify = (planner_module.parameterize_polyline,
+                                                       planner_module.plan_path, Planner.certify)
+
+    def parameterize(*args, **kwargs):
+        traj, where = real_parameterize(*args, **kwargs)
+        wheres.append(where)
+        return traj, where
+
+    def plan_path(*args, **kwargs):
+        calls.append("local" if kwargs.get("attempts") == 1 else "global")
+        if calls[-1] == "local":
+            raise PlanningError("time budget exceeded: RRTConnect found no path in 2 s")
+        return real_plan_path(*args, **kwargs)
+
+    class Flagged:
+        def pairs(self):
+            return "module3_coupling – box"
+
+    def certify(self, trajectory, *args, **kwargs):
+        if calls.count("global") == 1:              # the first plan: its first straight part collides
+            return next(k for k, (on_blend, _) in enumerate(wheres[-1]) if not on_blend), Flagged()
+        return real_certify(self, trajectory, *args, **kwargs)
+
+    monkeypatch.setattr(planner_module, "parameterize_polyline", parameterize)
+    monkeypatch.setattr(planner_module, "plan_path", plan_path)
+    monkeypatch.setattr(Planner, "certify", certify)
+    plan = p3.plan(LEFT, JointGoal(RIGHT), time_budget=BUDGET)
+    assert calls == ["global", "local", "global"]
+    assert np.abs(plan.trajectory.points[-1].positions - RIGHT).max() < 1e-4
+
+
 def test_ptp_is_a_synchronised_straight_line_when_free(p3):
     goal = np.array([1.0, -0.3, 0.6])
     plan = p3.ptp(np.zeros(3), JointGoal(goal), velocity_scaling=0.5)

@@ -51,7 +51,9 @@ segment the simplifier pulled tight against a box passed them and failed certifi
 blend that collides is narrowed (at last the corner is passed at rest); a straight segment that
 still collides (a self pair, or within half a step of a waypoint) is re-planned locally with
 RRTConnect at the resolution where OMPL's checks are as fine as the certification's
-(``certified_resolution``) and spliced in (``repairs``).
+(``certified_resolution``) and spliced in (``repairs``). A path that 5 local re-plans do not fix,
+or whose local re-plan finds nothing (RRT*'s path, checked at OMPL's coarser resolution, can leave
+a waypoint nearer an obstacle than ``motion_valid``'s margin), is planned afresh once.
 """
 import math
 import time
@@ -77,7 +79,7 @@ from modbot_planner.timing import (DEFAULT_ACCELERATION, DEFAULT_PATH_TOLERANCE,
                                    time_parameterize_samples)
 
 class _Unrepaired(PlanningError):
-    """Certification found a collision that the local re-plans did not fix."""
+    """Certification found a collision that the local re-plans did not fix (or could not plan)."""
 
 
 MAX_CARTESIAN_SPEED = 0.25          # m/s (the node's ~max_cartesian_speed)
@@ -417,10 +419,14 @@ class Planner:
             if repairs > REPAIRS:
                 raise _Unrepaired(f"the planned path collides between the states {planner} checked "
                                     f"({collision.pairs()}) and {REPAIRS} local re-plans did not fix it")
-            local = plan_path(self.checker.is_valid, waypoints[j], waypoints[j + 1], self.model.lower,
-                              self.model.upper, "RRTConnect", min(time_budget, REPAIR_BUDGET),
-                              self.certified_resolution(), clock=self.clock, motion_valid=self.checker.motion_valid,
-                              attempts=1)
+            try:
+                local = plan_path(self.checker.is_valid, waypoints[j], waypoints[j + 1], self.model.lower,
+                                  self.model.upper, "RRTConnect", min(time_budget, REPAIR_BUDGET),
+                                  self.certified_resolution(), clock=self.clock,
+                                  motion_valid=self.checker.motion_valid, attempts=1)
+            except PlanningError as e:         # e.g. a waypoint closer to an obstacle than motion_valid's margin
+                raise _Unrepaired(f"the planned path collides between the states {planner} checked "
+                                  f"({collision.pairs()}) and a local re-plan failed: {e}") from None
             inner = local.waypoints[1:-1]
             waypoints = distinct(waypoints[:j + 1] + inner + waypoints[j + 1:])
             tolerances = tolerances[:j + 1] + [self.path_tolerance] * (len(waypoints) - len(tolerances)) \
