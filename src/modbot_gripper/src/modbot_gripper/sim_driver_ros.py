@@ -49,7 +49,7 @@ CONTROLLER = "gripper_controller"
 DEFAULT_THRESHOLD_NM = GripperServoCommand.DEFAULT_THRESHOLD     # the controller's too
 MIN_THRESHOLD_NM = 0.10            # above free motion (0.02 N·m; its 0.17 N·m start-up spike lasts one sample)
 MAX_THRESHOLD_NM = 0.35            # blocked fingers reach about 0.43 N·m
-RANGE_DEG = (0.0, 180.0)           # the servo's (SimHW: gripper_servo 0..π rad)
+RANGE_DEG = (GripperServoCommand.MIN_ANGLE_DEG, GripperServoCommand.MAX_ANGLE_DEG)    # the servo's
 
 
 @dataclass(frozen=True)

@@ -48,7 +48,7 @@ STALL_SAMPLES = 2
 SETTLE_DEG = 1.0
 SAMPLE_RATE = 50.0                 # Hz of simulated time: one decision per 20 ms servo frame
 DEFAULT_THRESHOLD_NM = GripperServoCommand.DEFAULT_THRESHOLD     # N·m, the sim driver's default too
-RANGE_DEG = (0.0, 180.0)           # the servo's (SimHW: gripper_servo 0..π rad)
+RANGE_DEG = (GripperServoCommand.MIN_ANGLE_DEG, GripperServoCommand.MAX_ANGLE_DEG)    # the servo's
 # the hold (firmware.py rule 4) in N·m: 1 A of the 1201MG is 0.868 N·m (modbot_gripper.server.ServoCurrentModel)
 HOLD_NM_PER_DEG = 0.43             # back-off gain: the firmware's 0.1 deg per 50 mA of excess
 HOLD_BAND_NM = 0.065               # the firmware's 75 mA hysteresis
